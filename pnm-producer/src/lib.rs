@@ -1,0 +1,2 @@
+//! Pore network drying: the network, vapour transport, liquid regimes and
+//! capillary forces. Knows the protocol, must not know the DEM.

@@ -1,0 +1,21 @@
+//! The vocabulary shared by `pnm-producer` and `dem-consumer`: message
+//! types, topic names, versioning, codecs, the drying-period rule, and the
+//! transports that carry messages (MCAP file, MCAP stream on a pipe,
+//! in-process channel).
+//!
+//! This crate owns *what* is exchanged and *how it travels*. It must not
+//! know any physics: no pore network, no DEM, no material parameters.
+
+pub mod error;
+pub mod message;
+pub mod messages;
+pub mod period;
+pub mod time;
+pub mod topics;
+pub mod transport;
+
+pub use error::ProtocolError;
+pub use message::Message;
+pub use messages::*;
+pub use period::{DryingPeriod, FIRST_PERIOD_MIN_NORMALISED_RATE, PeriodTracker};
+pub use transport::{MessageSink, MessageSource};

@@ -1,0 +1,1 @@
+//! End-to-end tests of the two-process pipeline; owns no physics.
