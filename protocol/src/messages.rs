@@ -108,6 +108,9 @@ pub struct DryingEnd {
     pub initial_liquid_mass_kg: f64,
     pub evaporated_mass_kg: f64,
     pub wall_time_s: f64,
+    /// Work and time of each drying-side effect (vapour solve, cluster
+    /// labelling, …); disabled effects appear with zero work.
+    pub effects: Vec<EffectCounter>,
     /// "dry" when the network dried out; otherwise why the run stopped.
     pub status: String,
 }
