@@ -1,2 +1,41 @@
 //! Bonded-particle DEM that relaxes recorded capillary-force frames and
 //! records cracks. Knows the protocol, must not know the pore network.
+//!
+//! A recording (header + force frames, see the `protocol` crate) is
+//! replayed against one or more material sets. For each set the lattice is
+//! rebuilt from the header ([`lattice`]), every frame's forces are applied
+//! onto the last state ([`frame`]) and the aggregate is relaxed to
+//! quasi-static equilibrium ([`relax`]) by damped explicit steps
+//! ([`kernel`], [`dem`]), recording every bond that breaks ([`replay`]).
+//!
+//! Physics (DESIGN §3; Cundall & Strack; Potyondy & Cundall 2004): linear
+//! contacts with Coulomb friction ([`contact`]), contact bonds
+//! ([`contact_bond`]), parallel bonds with force and moment
+//! ([`parallel_bond`]), viscous and local damping ([`damping`]), a critical
+//! time step that includes rotation and damping ([`timestep`]). Only the
+//! effects a material names run ([`effects`]); results do not depend on the
+//! number of threads.
+
+pub mod cli;
+pub mod contact;
+pub mod contact_bond;
+pub mod damping;
+pub mod dem;
+pub mod effects;
+pub mod error;
+pub mod frame;
+pub mod kernel;
+pub mod lattice;
+pub mod material;
+pub mod parallel_bond;
+pub mod relax;
+pub mod replay;
+pub mod state;
+pub mod sweep;
+pub mod timestep;
+pub mod vec3;
+
+pub use dem::Dem;
+pub use error::DemError;
+pub use lattice::Lattice;
+pub use material::{Material, MaterialSource};

@@ -33,10 +33,14 @@ pub enum ProtocolError {
         sequence: u64,
         reason: String,
     },
-    #[error("{path}: topic {topic}: unexpected schema {found:?} (expected {expected:?})")]
+    #[error(
+        "{path}: topic {topic}, message {sequence}: unexpected schema {found:?} (expected {expected:?})"
+    )]
     UnexpectedSchema {
         path: String,
         topic: String,
+        /// Index of the message (0-based, in recording order) that used it.
+        sequence: u64,
         found: String,
         expected: String,
     },
@@ -48,4 +52,32 @@ pub enum ProtocolError {
     },
     #[error("{path}: the other end of the channel has gone away")]
     Disconnected { path: String },
+}
+
+impl ProtocolError {
+    /// True when the other end of a pipe has closed (EPIPE): the reader
+    /// went away, which a writer usually reports and stops on.
+    pub fn is_broken_pipe(&self) -> bool {
+        matches!(self, ProtocolError::Io { source, .. }
+            if source.kind() == std::io::ErrorKind::BrokenPipe)
+    }
+
+    /// The same error, restated for the recording `name` and the message at
+    /// index `sequence` (codec functions do not know either).
+    pub(crate) fn located(mut self, name: &str, seq: u64) -> Self {
+        match &mut self {
+            ProtocolError::Io { path, .. }
+            | ProtocolError::BadMcap { path, .. }
+            | ProtocolError::Truncated { path, .. }
+            | ProtocolError::UnsupportedVersion { path, .. }
+            | ProtocolError::Encode { path, .. }
+            | ProtocolError::Disconnected { path } => *path = name.into(),
+            ProtocolError::Decode { path, sequence, .. }
+            | ProtocolError::UnexpectedSchema { path, sequence, .. } => {
+                *path = name.into();
+                *sequence = seq;
+            }
+        }
+        self
+    }
 }

@@ -6,16 +6,19 @@
 //! This crate owns *what* is exchanged and *how it travels*. It must not
 //! know any physics: no pore network, no DEM, no material parameters.
 
+pub mod codec;
 pub mod error;
+pub mod interrupt;
 pub mod message;
 pub mod messages;
 pub mod period;
+pub mod schema;
 pub mod time;
 pub mod topics;
 pub mod transport;
 
 pub use error::ProtocolError;
-pub use message::Message;
+pub use message::{Codec, Message};
 pub use messages::*;
 pub use period::{DryingPeriod, FIRST_PERIOD_MIN_NORMALISED_RATE, PeriodTracker};
-pub use transport::{MessageSink, MessageSource};
+pub use transport::{MessageSink, MessageSource, open_sink, open_source};

@@ -13,6 +13,33 @@ pub enum Codec {
     Bincode,
 }
 
+impl Codec {
+    /// The codec `topic` travels with; `None` for a topic this build does
+    /// not know. Bulk topics (one value per particle or bond per frame) use
+    /// bincode, everything else JSON.
+    pub fn of_topic(topic: &str) -> Option<Codec> {
+        match topic {
+            topics::FORCES | topics::CONTACT_FORCES => Some(Codec::Bincode),
+            topics::HEADER
+            | topics::STATS
+            | topics::DRYING_END
+            | topics::BOND_BREAKS
+            | topics::EQUILIBRIUM
+            | topics::CRACK_COUNTS
+            | topics::SUMMARY => Some(Codec::Json),
+            _ => None,
+        }
+    }
+
+    /// MCAP message encoding of a channel carrying this codec.
+    pub fn message_encoding(self) -> &'static str {
+        match self {
+            Codec::Json => "json",
+            Codec::Bincode => crate::schema::BINCODE_MESSAGE_ENCODING,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub enum Message {
     Header(RecordingHeader),
@@ -38,6 +65,20 @@ impl Message {
             Message::ContactForces(_) => topics::CONTACT_FORCES,
             Message::CrackCounts(_) => topics::CRACK_COUNTS,
             Message::Summary(_) => topics::SUMMARY,
+        }
+    }
+
+    /// How this message is encoded on the wire.
+    pub fn codec(&self) -> Codec {
+        match self {
+            Message::Forces(_) | Message::ContactForces(_) => Codec::Bincode,
+            Message::Header(_)
+            | Message::Stats(_)
+            | Message::DryingEnd(_)
+            | Message::BondBreak(_)
+            | Message::Equilibrium(_)
+            | Message::CrackCounts(_)
+            | Message::Summary(_) => Codec::Json,
         }
     }
 

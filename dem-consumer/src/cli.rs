@@ -1,0 +1,259 @@
+//! Command line: read one recording once, replay it against every material
+//! set in parallel, one output per set.
+//!
+//! Threads: one reader thread decodes the input and hands every message to
+//! each replay through a bounded channel (back-pressure: the reader runs
+//! at most a few messages ahead of the slowest replay). Each replay runs on
+//! its own thread; `--threads N` is the total budget, each replay's kernel
+//! gets `max(1, N / sets)` threads. Results do not depend on `N`.
+
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, sync_channel};
+use std::time::Duration;
+
+use clap::Parser;
+use protocol::{Message, MessageSink, RunSummary};
+
+use crate::error::DemError;
+use crate::material::MaterialSource;
+use crate::replay::{COMPLETE, replay, source_items};
+use crate::sweep::{Sweep, expand, file_name};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "dem-consumer",
+    version,
+    about = "Relax recorded capillary-force frames on a bonded sphere packing and record every crack"
+)]
+pub struct Cli {
+    /// Recording to replay: an MCAP file, or `-` for a live MCAP stream on stdin.
+    #[arg(long, value_name = "PATH|-")]
+    pub input: String,
+    /// Material set (TOML); repeat for several.
+    #[arg(long = "material", value_name = "M.toml", required = true)]
+    pub materials: Vec<PathBuf>,
+    /// Override a material key in every set: `dotted.key=value`; repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Replay once per value: `key=v1,v2,…`; several sweeps multiply.
+    #[arg(long = "sweep", value_name = "KEY=V1,V2,…")]
+    pub sweeps: Vec<String>,
+    /// Output MCAP file (`-` = stdout) when there is one material set.
+    #[arg(long, value_name = "PATH|-", conflicts_with = "out_dir")]
+    pub out: Option<String>,
+    /// Output directory: one `<set name>.mcap` per material set.
+    #[arg(long, value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
+    /// Total worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print nothing but errors.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Messages in flight per replay.
+const FANOUT_CAPACITY: usize = 16;
+
+/// Run the command; returns the process exit code (0 = every set complete).
+pub fn run(cli: Cli) -> Result<i32, DemError> {
+    let mut bases = Vec::new();
+    for p in &cli.materials {
+        let mut m = MaterialSource::read(p)?;
+        for s in &cli.sets {
+            m.set(s)?;
+        }
+        bases.push(m);
+    }
+    let sweeps = cli
+        .sweeps
+        .iter()
+        .map(|s| Sweep::parse(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let sets = expand(&bases, &sweeps)?;
+    let targets: Vec<String> = match (&cli.out, &cli.out_dir) {
+        (Some(out), None) => {
+            if sets.len() != 1 {
+                return Err(DemError::Usage(format!(
+                    "--out takes one material set, there are {}; use --out-dir",
+                    sets.len()
+                )));
+            }
+            vec![out.clone()]
+        }
+        (None, Some(dir)) => {
+            std::fs::create_dir_all(dir).map_err(|e| {
+                DemError::Usage(format!("cannot create --out-dir {}: {e}", dir.display()))
+            })?;
+            sets.iter()
+                .map(|m| dir.join(file_name(&m.name)).display().to_string())
+                .collect()
+        }
+        _ => return Err(DemError::Usage("give --out PATH or --out-dir DIR".into())),
+    };
+    let total_threads = cli
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let kernel_threads = (total_threads / sets.len()).max(1);
+    protocol::interrupt::install()?;
+    // Open every output before reading: a bad path fails before any work.
+    let mut sinks = Vec::new();
+    for t in &targets {
+        sinks.push(protocol::transport::open_sink(t)?);
+    }
+    let mut source = protocol::transport::open_source(&cli.input)?;
+
+    let summaries: Vec<RunSummary> = if sets.len() == 1 {
+        let mut sink = sinks.pop().expect("one sink");
+        let items = interruptible(source_items(source.as_mut()));
+        vec![replay(items, &sets[0], sink.as_mut(), kernel_threads)]
+    } else {
+        fan_out(source, &sets, sinks, kernel_threads)
+    };
+    let mut code = 0;
+    for (s, target) in summaries.iter().zip(&targets) {
+        if s.status != COMPLETE {
+            eprintln!("dem-consumer: {}: {}", s.material, s.status);
+            code = if protocol::interrupt::requested() {
+                protocol::interrupt::exit_code()
+            } else {
+                1
+            };
+        }
+        if !cli.quiet {
+            eprintln!(
+                "{}: {} frames, {} DEM steps (Δt = {:.3e} s), cracks {} normal + {} shear = {} of {} bonds ({:.1} %), {:.2} s → {}",
+                s.material,
+                s.frames,
+                s.dem_steps_total,
+                s.time_step_s,
+                s.cracks_normal,
+                s.cracks_shear,
+                s.cracks_normal + s.cracks_shear,
+                s.bonds_total,
+                100.0 * s.broken_fraction,
+                s.wall_time_s,
+                target
+            );
+        }
+    }
+    Ok(code)
+}
+
+/// Stop at a SIGINT/SIGTERM between two messages.
+fn interruptible(
+    inner: impl Iterator<Item = Result<Message, String>>,
+) -> impl Iterator<Item = Result<Message, String>> {
+    let mut inner = inner;
+    let mut stopped = false;
+    std::iter::from_fn(move || {
+        if stopped {
+            return None;
+        }
+        if protocol::interrupt::requested() {
+            stopped = true;
+            return Some(Err("interrupted by signal".into()));
+        }
+        inner.next()
+    })
+}
+
+/// What the reader hands each replay.
+type Item = Result<Message, String>;
+
+/// Receive with a timeout so that a replay waiting for input still notices
+/// an interrupt.
+fn channel_items(rx: Receiver<Item>) -> impl Iterator<Item = Item> {
+    let mut stopped = false;
+    std::iter::from_fn(move || {
+        if stopped {
+            return None;
+        }
+        loop {
+            if protocol::interrupt::requested() {
+                stopped = true;
+                return Some(Err("interrupted by signal".into()));
+            }
+            match rx.recv_timeout(Duration::from_millis(100)) {
+                Ok(item) => {
+                    if item.is_err() {
+                        stopped = true;
+                    }
+                    return Some(item);
+                }
+                Err(RecvTimeoutError::Timeout) => continue,
+                Err(RecvTimeoutError::Disconnected) => return None,
+            }
+        }
+    })
+}
+
+fn fan_out(
+    mut source: Box<dyn protocol::MessageSource>,
+    sets: &[MaterialSource],
+    sinks: Vec<Box<dyn MessageSink>>,
+    kernel_threads: usize,
+) -> Vec<RunSummary> {
+    let (senders, receivers): (Vec<SyncSender<Item>>, Vec<Receiver<Item>>) =
+        (0..sets.len()).map(|_| sync_channel(FANOUT_CAPACITY)).unzip();
+    // The reader is not joined: on an interrupt it may be blocked in a read
+    // of stdin, and the process exits once the outputs are final.
+    std::thread::Builder::new()
+        .name("reader".into())
+        .spawn(move || {
+            let mut live: Vec<Option<SyncSender<Item>>> = senders.into_iter().map(Some).collect();
+            for item in source_items(source.as_mut()) {
+                let last = item.is_err();
+                for slot in live.iter_mut() {
+                    if let Some(tx) = slot {
+                        // A replay that stopped early has dropped its receiver.
+                        if tx.send(item.clone()).is_err() {
+                            *slot = None;
+                        }
+                    }
+                }
+                if last || live.iter().all(Option::is_none) {
+                    break;
+                }
+            }
+        })
+        .expect("spawn the reader thread");
+    std::thread::scope(|s| {
+        let handles: Vec<_> = sets
+            .iter()
+            .zip(sinks)
+            .zip(receivers)
+            .map(|((set, mut sink), rx)| {
+                std::thread::Builder::new()
+                    .name(set.name.clone())
+                    .spawn_scoped(s, move || {
+                        replay(channel_items(rx), set, sink.as_mut(), kernel_threads)
+                    })
+                    .expect("spawn a replay thread")
+            })
+            .collect();
+        handles
+            .into_iter()
+            .zip(sets)
+            .map(|(h, set)| {
+                h.join().unwrap_or_else(|_| RunSummary {
+                    material: set.name.clone(),
+                    bonds_total: 0,
+                    cracks_normal: 0,
+                    cracks_shear: 0,
+                    first_period: Default::default(),
+                    second_period: Default::default(),
+                    broken_fraction: 0.0,
+                    frames: 0,
+                    dem_steps_total: 0,
+                    time_step_s: 0.0,
+                    mass_scaling: 1.0,
+                    wall_time_s: 0.0,
+                    effects: Vec::new(),
+                    status: "internal error: the replay thread panicked".into(),
+                })
+            })
+            .collect()
+    })
+}

@@ -1,0 +1,51 @@
+//! Linear contact (Cundall & Strack): `F_n = K_n U_n` for overlap `U_n`,
+//! incremental shear `ΔF_s = −K_s V_s Δt`, Coulomb cap `|F_s| ≤ μ F_n`.
+//!
+//! Stiffnesses here are *contact* stiffnesses: two balls with per-ball
+//! stiffness `k` in series give `K = k_i k_j/(k_i+k_j) = k/2` (DESIGN §3).
+
+use crate::vec3::{V3, dot, norm, scale, sub};
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactLaw {
+    pub normal_stiffness_n_m: f64,
+    pub shear_stiffness_n_m: f64,
+    pub friction: f64,
+}
+
+impl ContactLaw {
+    /// Contact between two equal balls of per-ball stiffnesses `k_n`, `k_s`.
+    pub fn from_per_ball(k_n: f64, k_s: f64, friction: f64) -> Self {
+        Self {
+            normal_stiffness_n_m: series(k_n, k_n),
+            shear_stiffness_n_m: series(k_s, k_s),
+            friction,
+        }
+    }
+
+    /// Shear force carried over from the last step, turned into the current
+    /// contact plane, plus this step's increment. Turning by projection is
+    /// enough for the small rotations of a quasi-static lattice; the
+    /// magnitude change it causes is second order in the rotation.
+    #[inline(always)]
+    pub fn shear_update(&self, old: V3, n: V3, v_shear: V3, dt: f64) -> V3 {
+        let o = sub(old, scale(n, dot(old, n)));
+        sub(o, scale(v_shear, self.shear_stiffness_n_m * dt))
+    }
+}
+
+/// Two springs in series.
+pub fn series(a: f64, b: f64) -> f64 {
+    if a + b > 0.0 { a * b / (a + b) } else { 0.0 }
+}
+
+/// Coulomb cap: scale `fs` down to `limit` if it exceeds it.
+#[inline(always)]
+pub fn coulomb_cap(fs: V3, limit: f64) -> V3 {
+    let m = norm(fs);
+    if m > limit {
+        if m > 0.0 { scale(fs, limit / m) } else { fs }
+    } else {
+        fs
+    }
+}

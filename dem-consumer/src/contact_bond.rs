@@ -1,0 +1,36 @@
+//! Contact bond (PFC; paper Table 4): the linear contact law continued into
+//! tension. It breaks as a *normal crack* when the tensile force `−F_n`
+//! reaches `F_n,max`, or as a *shear crack* when `|F_s|` reaches `F_s,max`;
+//! afterwards the pair is an ordinary frictional contact (its shear force
+//! is set to the friction limit `μ max(F_n, 0)`).
+//!
+//! Stresses reported at break are force / `πR²` (the particle's
+//! cross-section), since a contact bond has no area of its own.
+
+use protocol::CrackKind;
+
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ContactBond {
+    pub normal_strength_n: f64,
+    pub shear_strength_n: f64,
+    pub area_m2: f64,
+}
+
+impl ContactBond {
+    /// The crack for tensile force `tension` (positive = tension) and shear
+    /// force magnitude `shear`, if any; the larger ratio wins a tie-in-step.
+    #[inline(always)]
+    pub fn crack(&self, tension: f64, shear: f64) -> Option<CrackKind> {
+        let rn = tension / self.normal_strength_n;
+        let rs = shear / self.shear_strength_n;
+        if rn >= 1.0 || rs >= 1.0 {
+            Some(if rn >= rs {
+                CrackKind::Normal
+            } else {
+                CrackKind::Shear
+            })
+        } else {
+            None
+        }
+    }
+}

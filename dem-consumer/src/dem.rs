@@ -1,0 +1,356 @@
+//! The DEM model of one material on one lattice: parameters, state,
+//! scratch buffers and counters, and the single explicit step that every
+//! dynamic engine is built from.
+
+use crate::contact::ContactLaw;
+use crate::contact_bond::ContactBond;
+use crate::damping::ViscousTable;
+use crate::effects::{Effects, Stopwatch};
+use crate::error::DemError;
+use crate::kernel::{
+    self, BreakEvent, EffectSet, KernelParams, MODEL_CONTACT, MODEL_NONE, MODEL_PARALLEL, Scratch,
+    StepSums,
+};
+use crate::lattice::{AXES, Lattice};
+use crate::material::{BondModel, Material};
+use crate::parallel_bond::ParallelBond;
+use crate::relax::unbalanced_ratio;
+use crate::state::{Bonds, Particles};
+use crate::timestep::{BondSprings, TimeStepBound, critical_time_step};
+use crate::vec3::{V3, add, dot, norm, scale, sub};
+
+pub struct Dem {
+    pub lattice: Lattice,
+    pub material: Material,
+    pub params: KernelParams,
+    pub effect_set: EffectSet,
+    pub particles: Particles,
+    pub bonds: Bonds,
+    pub effects: Effects,
+    /// Particle mass after mass scaling [kg].
+    pub mass_kg: f64,
+    /// Moment of inertia 2/5 m R² after mass scaling [kg m²].
+    pub inertia_kg_m2: f64,
+    pub time_step_bound: TimeStepBound,
+    /// Breaks of the last step, sorted by bond id.
+    pub breaks: Vec<(u32, BreakEvent)>,
+    /// Mean |external force| of the current frame [N].
+    pub mean_external_force_n: f64,
+    intact_contact_bonds: u64,
+    intact_parallel_bonds: u64,
+    scratch: Scratch,
+    threads: usize,
+    pool: Option<rayon::ThreadPool>,
+}
+
+impl std::fmt::Debug for Dem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Dem")
+            .field("lattice", &self.lattice)
+            .field("material", &self.material.name)
+            .field("time_step_s", &self.params.time_step_s)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Dem {
+    /// Build the model. `threads` = kernel threads (results do not depend on it).
+    pub fn new(lattice: Lattice, material: Material, threads: usize) -> Result<Self, DemError> {
+        let r = lattice.radius_m;
+        if (material.particle_radius_m - r).abs() > 1e-9 * r {
+            return Err(DemError::Mismatch(format!(
+                "material {} is for radius {} m, lattice has {} m",
+                material.name, material.particle_radius_m, r
+            )));
+        }
+        let volume = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+        let mass = material.density_kg_m3 * volume * material.mass_scaling;
+        let inertia = 0.4 * mass * r * r;
+        let contact = ContactLaw::from_per_ball(
+            material.normal_stiffness_n_m,
+            material.shear_stiffness_n_m,
+            material.friction,
+        );
+        let (model, parallel, contact_bond) = match material.bond {
+            BondModel::None => (MODEL_NONE, None, None),
+            BondModel::Contact {
+                normal_strength_n,
+                shear_strength_n,
+            } => (
+                MODEL_CONTACT,
+                None,
+                Some(ContactBond {
+                    normal_strength_n,
+                    shear_strength_n,
+                    area_m2: std::f64::consts::PI * r * r,
+                }),
+            ),
+            BondModel::Parallel {
+                normal_stiffness_n_m3,
+                shear_stiffness_n_m3,
+                normal_strength_pa,
+                shear_strength_pa,
+                radius_ratio,
+            } => (
+                MODEL_PARALLEL,
+                Some(ParallelBond::new(
+                    r,
+                    radius_ratio,
+                    normal_stiffness_n_m3,
+                    shear_stiffness_n_m3,
+                    normal_strength_pa,
+                    shear_strength_pa,
+                )),
+                None,
+            ),
+        };
+        let effect_set = EffectSet {
+            model,
+            rotation: material.rotation,
+            viscous: material.damping_kind.viscous() && material.damping_ratio > 0.0,
+            local: material.damping_kind.local() && material.local_damping > 0.0,
+        };
+        let m_eff = mass / 2.0;
+        let bond_k = parallel.map_or((0.0, 0.0), |p| (p.normal_n_m, p.shear_n_m));
+        let viscous = if effect_set.viscous {
+            ViscousTable::new(
+                material.damping_ratio,
+                m_eff,
+                (contact.normal_stiffness_n_m, contact.shear_stiffness_n_m),
+                bond_k,
+            )
+        } else {
+            ViscousTable::default()
+        };
+        let stiffest = if parallel.is_some() { 3 } else { 1 };
+        let springs = BondSprings {
+            normal_n_m: contact.normal_stiffness_n_m + bond_k.0,
+            shear_n_m: contact.shear_stiffness_n_m + bond_k.1,
+            bending_nm: parallel.map_or(0.0, |p| p.bending_nm),
+            twisting_nm: parallel.map_or(0.0, |p| p.twisting_nm),
+            normal_damping_n_s_m: viscous.normal_n_s_m[stiffest],
+            shear_damping_n_s_m: viscous.shear_n_s_m[stiffest],
+        };
+        let bound = critical_time_step(&lattice, &springs, mass, inertia, effect_set.rotation);
+        let dt = material.safety_factor * bound.critical_s;
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(DemError::Geometry(format!(
+                "no finite time step for material {} (critical {} s)",
+                material.name, bound.critical_s
+            )));
+        }
+        let params = KernelParams {
+            radius_m: r,
+            time_step_s: dt,
+            contact,
+            viscous,
+            local_damping: material.local_damping,
+            parallel,
+            contact_bond,
+            dims: lattice.dims,
+        };
+        let n = lattice.particle_count;
+        let threads = threads.max(1);
+        let particles = Particles::new(n, mass, inertia);
+        let bonds = Bonds::new(&lattice, model != MODEL_NONE);
+        let intact = bonds.intact_count();
+        let pool = if threads > 1 {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| DemError::Usage(format!("cannot start {threads} threads: {e}")))?,
+            )
+        } else {
+            None
+        };
+        let mut effects = Effects::default();
+        effects.contacts.enabled = true;
+        effects.integration.enabled = true;
+        effects.friction.enabled = material.friction > 0.0;
+        effects.contact_bonds.enabled = model == MODEL_CONTACT;
+        effects.parallel_bonds.enabled = model == MODEL_PARALLEL;
+        effects.viscous_damping.enabled = effect_set.viscous;
+        effects.local_damping.enabled = effect_set.local;
+        effects.rotation.enabled = effect_set.rotation;
+        effects.snapshots.enabled = material.snapshot_every_frames > 0 || material.snapshot_last;
+        Ok(Self {
+            breaks: Vec::with_capacity(lattice.bond_count()),
+            scratch: Scratch::new(&lattice, threads),
+            lattice,
+            material,
+            params,
+            effect_set,
+            particles,
+            bonds,
+            effects,
+            mass_kg: mass,
+            inertia_kg_m2: inertia,
+            time_step_bound: bound,
+            mean_external_force_n: 0.0,
+            intact_contact_bonds: if model == MODEL_CONTACT { intact } else { 0 },
+            intact_parallel_bonds: if model == MODEL_PARALLEL { intact } else { 0 },
+            threads,
+            pool,
+        })
+    }
+
+    /// Override the time step (tests of the stability bound).
+    pub fn set_time_step(&mut self, dt_s: f64) {
+        self.params.time_step_s = dt_s;
+    }
+
+    pub fn time_step_s(&self) -> f64 {
+        self.params.time_step_s
+    }
+
+    /// Recompute the mean external force after the forces changed.
+    pub fn external_forces_changed(&mut self) {
+        let n = self.particles.len().max(1) as f64;
+        self.mean_external_force_n = self
+            .particles
+            .external_force_n
+            .iter()
+            .map(|&f| norm(f))
+            .sum::<f64>()
+            / n;
+    }
+
+    /// One explicit step (see [`kernel`]); this step's breaks are left in
+    /// `self.breaks`.
+    pub fn step(&mut self) -> StepSums {
+        let fx = self.effect_set;
+        let Self {
+            params,
+            particles,
+            bonds,
+            scratch,
+            effects,
+            pool,
+            ..
+        } = self;
+        let sw = Stopwatch::start();
+        match pool {
+            Some(pool) => pool.install(|| kernel::step(params, fx, particles, bonds, scratch)),
+            None => kernel::step(params, fx, particles, bonds, scratch),
+        }
+        sw.stop_into(&mut effects.contacts);
+        self.breaks.clear();
+        let sums = kernel::reduce(&self.scratch, &self.lattice, &mut self.breaks);
+        let nb = self.lattice.bond_count() as u64;
+        let np = self.lattice.particle_count as u64;
+        let e = &mut self.effects;
+        e.contacts.work += nb;
+        e.friction.work += sums.friction_work;
+        e.contact_bonds.work += self.intact_contact_bonds;
+        e.parallel_bonds.work += self.intact_parallel_bonds;
+        if fx.viscous {
+            e.viscous_damping.work += nb;
+        }
+        e.integration.work += np;
+        if fx.rotation {
+            e.rotation.work += np;
+        }
+        if fx.local {
+            e.local_damping.work += np;
+        }
+        match fx.model {
+            MODEL_CONTACT => self.intact_contact_bonds -= sums.breaks,
+            MODEL_PARALLEL => self.intact_parallel_bonds -= sums.breaks,
+            _ => {}
+        }
+        sums
+    }
+
+    /// The convergence measure of a step's sums (see [`unbalanced_ratio`]).
+    pub fn ratio(&self, sums: &StepSums) -> f64 {
+        unbalanced_ratio(
+            sums.net_force_n,
+            self.lattice.particle_count,
+            sums.interaction_force_n,
+            self.lattice.bond_count(),
+            self.mean_external_force_n,
+        )
+    }
+
+    /// Translational + rotational kinetic energy [J] (half-step velocities).
+    pub fn kinetic_energy_j(&self) -> f64 {
+        let p = &self.particles;
+        let mut e = 0.0;
+        for i in 0..p.len() {
+            if p.inverse_mass_kg[i] > 0.0 {
+                e += 0.5 * dot(p.velocity_m_s[i], p.velocity_m_s[i]) / p.inverse_mass_kg[i];
+            }
+            if self.effect_set.rotation && p.inverse_inertia[i] > 0.0 {
+                let w = p.angular_velocity_rad_s[i];
+                e += 0.5 * dot(w, w) / p.inverse_inertia[i];
+            }
+        }
+        e
+    }
+
+    /// Largest particle displacement since the start [m].
+    pub fn max_displacement_m(&self) -> f64 {
+        self.particles
+            .displacement_m
+            .iter()
+            .map(|&u| norm(u))
+            .fold(0.0, f64::max)
+    }
+
+    /// Current centre of particle `p`.
+    pub fn position_m(&self, p: usize) -> V3 {
+        add(self.lattice.position_m(p), self.particles.displacement_m[p])
+    }
+
+    /// Reference centre of the bond in slot `p` of direction `d` plus a displacement.
+    pub fn bond_centre_m(&self, d: usize, p: usize, mean_displacement: V3) -> V3 {
+        let c = add(
+            self.lattice.position_m(p),
+            scale(AXES[d], self.lattice.radius_m),
+        );
+        add(c, mean_displacement)
+    }
+
+    /// Current unit normal of the bond in slot `p` of direction `d`.
+    pub fn bond_normal(&self, d: usize, p: usize) -> V3 {
+        let q = p + self.lattice.strides[d];
+        let dv = sub(self.position_m(q), self.position_m(p));
+        let l = norm(dv);
+        if l > 0.0 { scale(dv, 1.0 / l) } else { AXES[d] }
+    }
+
+    /// Elastic force of the pair in slot `p` of direction `d` (contact +
+    /// bond, no dashpots) on its upper particle: the normal component
+    /// (positive = compression) and the shear magnitude.
+    pub fn bond_force_components(&self, d: usize, p: usize) -> (f64, f64) {
+        let b = &self.bonds.dirs[d];
+        if !b.exists[p] {
+            return (0.0, 0.0);
+        }
+        let q = p + self.lattice.strides[d];
+        let du = sub(self.particles.displacement_m[q], self.particles.displacement_m[p]);
+        let two_r = 2.0 * self.lattice.radius_m;
+        let mut dv = du;
+        dv[d] += two_r;
+        let len = norm(dv);
+        let overlap = -(2.0 * two_r * du[d] + dot(du, du)) / (len + two_r);
+        let bonded = b.intact[p];
+        let mut f_n = 0.0;
+        let contact_active = overlap > 0.0 || (bonded && self.effect_set.model == MODEL_CONTACT);
+        if contact_active {
+            f_n += self.params.contact.normal_stiffness_n_m * overlap;
+        }
+        if bonded && self.effect_set.model == MODEL_PARALLEL {
+            if let Some(pb) = self.params.parallel {
+                f_n += pb.normal_n_m * overlap;
+            }
+        }
+        let shear = norm(add(b.contact_shear_n[p], b.bond_shear_n[p]));
+        (f_n, shear)
+    }
+
+    pub fn kernel_threads(&self) -> usize {
+        self.threads
+    }
+}

@@ -1,0 +1,822 @@
+//! One explicit DEM step, fused into a single pass over the particles.
+//!
+//! Bonds live in slots by direction (`j = i + stride`, no index arrays).
+//! Walking particles in index order, particle `p` first evaluates its own
+//! (up to three) slots — contact law, friction, contact/parallel bond,
+//! viscous damping, breakage — which read the *old* state of `p` and of its
+//! upper neighbours (not yet integrated: they come later), then *gathers*
+//! the outputs of its slots and of the slots below it (evaluated earlier in
+//! this pass) in a fixed order, applies local damping and integrates
+//! (leapfrog). Every slot writes only its own state and output.
+//!
+//! Threads split the lattice into slabs of z-layers. The z-bonds crossing a
+//! slab boundary are evaluated first (sequentially, one layer of bonds),
+//! then every slab runs the fused pass on its own particles; the boundary
+//! outputs are read-only shared. The arithmetic of every slot and every
+//! particle is the same for any slab split, and partial sums are kept per
+//! layer and reduced in layer order, so results are bit-identical for any
+//! thread count. Which effects run is chosen by const generics: a disabled
+//! effect's code is not in the instantiated loop. Nothing here allocates
+//! (break lists are reserved up front).
+
+use protocol::CrackKind;
+
+use crate::contact::{ContactLaw, coulomb_cap};
+use crate::contact_bond::ContactBond;
+use crate::damping::{ViscousTable, local};
+use crate::lattice::Lattice;
+use crate::parallel_bond::ParallelBond;
+use crate::state::{BondDir, Bonds, Particles};
+use crate::vec3::{V3, add, cross, dot, norm, scale, sub};
+
+pub const MODEL_NONE: u8 = 0;
+pub const MODEL_CONTACT: u8 = 1;
+pub const MODEL_PARALLEL: u8 = 2;
+
+/// Constants of the step, derived once from material and lattice.
+#[derive(Debug, Clone, Copy)]
+pub struct KernelParams {
+    pub radius_m: f64,
+    pub time_step_s: f64,
+    pub contact: ContactLaw,
+    pub viscous: ViscousTable,
+    pub local_damping: f64,
+    pub parallel: Option<ParallelBond>,
+    pub contact_bond: Option<ContactBond>,
+    pub dims: [usize; 3],
+}
+
+/// A bond that broke during a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BreakEvent {
+    pub dir: u8,
+    pub slot: u32,
+    pub kind: CrackKind,
+    pub normal_stress_pa: f64,
+    pub shear_stress_pa: f64,
+    /// Mean displacement of the two particles at break [m].
+    pub mean_displacement_m: V3,
+}
+
+/// Which effects a step runs; selects the instantiated kernel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EffectSet {
+    pub model: u8,
+    pub rotation: bool,
+    pub viscous: bool,
+    pub local: bool,
+}
+
+/// Per-layer partial sums of one step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LayerSums {
+    /// Σ|elastic interaction force| of the layer's slots, per direction.
+    pub force_n: [f64; 3],
+    /// Σ|net force| of the layer's free particles.
+    pub net_n: f64,
+    /// Coulomb-cap evaluations.
+    pub friction: u64,
+}
+
+/// Sums a step reports, reduced in layer order.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepSums {
+    pub interaction_force_n: f64,
+    pub net_force_n: f64,
+    pub friction_work: u64,
+    pub breaks: u64,
+}
+
+/// Reusable buffers of the step (allocated once).
+#[derive(Debug)]
+pub struct Scratch {
+    pub layers: Vec<LayerSums>,
+    /// Sums of the boundary z-slots, per layer (only boundary layers used).
+    pub boundary_layers: Vec<LayerSums>,
+    /// First layer of each slab, and `Pz` at the end.
+    pub slab_starts: Vec<usize>,
+    /// Breaks per slab, and those of the boundary bonds (last entry).
+    pub breaks: Vec<Vec<BreakEvent>>,
+}
+
+impl Scratch {
+    pub fn new(lattice: &Lattice, threads: usize) -> Self {
+        let pz = lattice.dims[2];
+        let slabs = threads.clamp(1, pz);
+        let slab_starts: Vec<usize> = (0..=slabs).map(|s| s * pz / slabs).collect();
+        let nb = lattice.bond_count();
+        Self {
+            layers: vec![LayerSums::default(); pz],
+            boundary_layers: vec![LayerSums::default(); pz],
+            slab_starts,
+            breaks: (0..=slabs).map(|_| Vec::with_capacity(nb)).collect(),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// One slot
+
+/// What a slot hands to its two particles.
+struct SlotOut {
+    /// Total force on the upper particle (−this on the lower).
+    force: V3,
+    /// `−R n × F_shear`, on both particles.
+    torque: V3,
+    elastic: f64,
+    friction: u64,
+    crack: Option<(CrackKind, f64, f64)>,
+}
+
+/// Mutable state of one slot.
+struct SlotState<'a> {
+    intact: &'a mut bool,
+    contact_shear: &'a mut V3,
+    bond_shear: &'a mut V3,
+    bond_moment: &'a mut V3,
+}
+
+/// Constants hoisted out of the loops.
+#[derive(Clone, Copy)]
+struct Hot {
+    r: f64,
+    two_r: f64,
+    dt: f64,
+    law: ContactLaw,
+    frictional: bool,
+    viscous: ViscousTable,
+    pb: ParallelBond,
+    cb: ContactBond,
+    alpha: f64,
+}
+
+impl Hot {
+    fn new(k: &KernelParams) -> Self {
+        Self {
+            r: k.radius_m,
+            two_r: 2.0 * k.radius_m,
+            dt: k.time_step_s,
+            law: k.contact,
+            frictional: k.contact.friction > 0.0,
+            viscous: k.viscous,
+            pb: k.parallel.unwrap_or_default(),
+            cb: k.contact_bond.unwrap_or_default(),
+            alpha: k.local_damping,
+        }
+    }
+}
+
+/// The interaction of the pair `(i, j = i + stride_d)` from their old state.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn slot<const MODEL: u8, const ROT: bool, const VISC: bool>(
+    h: &Hot,
+    d: usize,
+    ui: V3,
+    uj: V3,
+    vi: V3,
+    vj: V3,
+    wi: V3,
+    wj: V3,
+    st: SlotState<'_>,
+) -> SlotOut {
+    let du = sub(uj, ui);
+    let mut dv = du;
+    dv[d] += h.two_r;
+    let len = norm(dv);
+    // A coincident pair has no normal; give it none rather than NaN.
+    let n = if len > 0.0 {
+        scale(dv, 1.0 / len)
+    } else {
+        [0.0; 3]
+    };
+    // Overlap 2R − |d| without the cancellation of subtracting two nearly
+    // equal lengths: |d|² − 4R² = 4R·du_d + |du|².
+    let overlap = -(2.0 * h.two_r * du[d] + dot(du, du)) / (len + h.two_r);
+    let mut vrel = sub(vj, vi);
+    if ROT {
+        // Velocity of j's contact point relative to i's.
+        vrel = sub(vrel, scale(cross(add(wi, wj), n), h.r));
+    }
+    let vn = dot(vrel, n);
+    let vs = sub(vrel, scale(n, vn));
+    let bonded = MODEL != MODEL_NONE && *st.intact;
+    let cb_holds = MODEL == MODEL_CONTACT && bonded;
+    let touching = overlap > 0.0;
+    let mut contact_active = touching || cb_holds;
+    let mut friction = 0;
+    let mut crack = None;
+
+    // Contact spring (continued into tension while a contact bond holds).
+    let mut f_n = 0.0;
+    let mut f_s = [0.0; 3];
+    if contact_active {
+        f_n = h.law.normal_stiffness_n_m * overlap;
+        f_s = h.law.shear_update(*st.contact_shear, n, vs, h.dt);
+        if !cb_holds {
+            if h.frictional {
+                friction += 1;
+                f_s = coulomb_cap(f_s, h.law.friction * f_n);
+            } else {
+                f_s = [0.0; 3];
+            }
+        }
+    }
+    if MODEL == MODEL_CONTACT && cb_holds {
+        let shear = norm(f_s);
+        if let Some(kind) = h.cb.crack(-f_n, shear) {
+            *st.intact = false;
+            crack = Some((kind, -f_n / h.cb.area_m2, shear / h.cb.area_m2));
+            // From now on a frictional contact.
+            if touching {
+                friction += 1;
+                f_s = coulomb_cap(f_s, h.law.friction * f_n);
+            } else {
+                f_n = 0.0;
+                f_s = [0.0; 3];
+                contact_active = false;
+            }
+        }
+    }
+    *st.contact_shear = f_s;
+
+    // Parallel bond.
+    let mut fb_n = 0.0;
+    let mut fb_s = [0.0; 3];
+    let mut pb_holds = false;
+    if MODEL == MODEL_PARALLEL && bonded {
+        let pb = &h.pb;
+        // Normal force in total form: the bond was made at zero overlap.
+        fb_n = pb.normal_n_m * overlap;
+        let old = *st.bond_shear;
+        fb_s = sub(
+            sub(old, scale(n, dot(old, n))),
+            scale(vs, pb.shear_n_m * h.dt),
+        );
+        let mut mb = [0.0; 3];
+        if ROT {
+            let dw = sub(wj, wi);
+            let dwn = scale(n, dot(dw, n));
+            let dws = sub(dw, dwn);
+            mb = sub(
+                *st.bond_moment,
+                add(
+                    scale(dws, pb.bending_nm * h.dt),
+                    scale(dwn, pb.twisting_nm * h.dt),
+                ),
+            );
+        }
+        let (sigma, tau) = pb.stresses(fb_n, fb_s, mb, n);
+        if let Some(kind) = pb.crack(sigma, tau) {
+            *st.intact = false;
+            crack = Some((kind, sigma, tau));
+            fb_n = 0.0;
+            fb_s = [0.0; 3];
+            mb = [0.0; 3];
+        } else {
+            pb_holds = true;
+        }
+        *st.bond_shear = fb_s;
+        *st.bond_moment = mb;
+    }
+
+    let shear_elastic = add(f_s, fb_s);
+    let elastic = add(scale(n, f_n + fb_n), shear_elastic);
+    let elastic_mag = norm(elastic);
+    let mut force = elastic;
+    let mut shear_total = shear_elastic;
+    if VISC {
+        let state = (contact_active as usize) | ((pb_holds as usize) << 1);
+        let cn = h.viscous.normal_n_s_m[state];
+        let cs = h.viscous.shear_n_s_m[state];
+        let damp_s = scale(vs, -cs);
+        force = add(force, add(scale(n, -cn * vn), damp_s));
+        shear_total = add(shear_total, damp_s);
+    }
+    let torque = if ROT {
+        scale(cross(n, shear_total), -h.r)
+    } else {
+        [0.0; 3]
+    };
+    SlotOut {
+        force,
+        torque,
+        elastic: elastic_mag,
+        friction,
+        crack,
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Views
+
+/// A direction's slot arrays over a slot range.
+struct DirMut<'a> {
+    intact: &'a mut [bool],
+    contact_shear: &'a mut [V3],
+    bond_shear: &'a mut [V3],
+    bond_moment: &'a mut [V3],
+    force: &'a mut [V3],
+    torque: &'a mut [V3],
+}
+
+impl<'a> DirMut<'a> {
+    fn of(b: &'a mut BondDir) -> Self {
+        Self {
+            intact: &mut b.intact,
+            contact_shear: &mut b.contact_shear_n,
+            bond_shear: &mut b.bond_shear_n,
+            bond_moment: &mut b.bond_moment_nm,
+            force: &mut b.force_n,
+            torque: &mut b.torque_nm,
+        }
+    }
+
+    fn split(self, at: usize) -> (Self, Self) {
+        let (a0, a1) = self.intact.split_at_mut(at);
+        let (b0, b1) = self.contact_shear.split_at_mut(at);
+        let (c0, c1) = self.bond_shear.split_at_mut(at);
+        let (d0, d1) = self.bond_moment.split_at_mut(at);
+        let (e0, e1) = self.force.split_at_mut(at);
+        let (f0, f1) = self.torque.split_at_mut(at);
+        (
+            Self {
+                intact: a0,
+                contact_shear: b0,
+                bond_shear: c0,
+                bond_moment: d0,
+                force: e0,
+                torque: f0,
+            },
+            Self {
+                intact: a1,
+                contact_shear: b1,
+                bond_shear: c1,
+                bond_moment: d1,
+                force: e1,
+                torque: f1,
+            },
+        )
+    }
+
+    fn state(&mut self, s: usize) -> SlotState<'_> {
+        SlotState {
+            intact: &mut self.intact[s],
+            contact_shear: &mut self.contact_shear[s],
+            bond_shear: &mut self.bond_shear[s],
+            bond_moment: &mut self.bond_moment[s],
+        }
+    }
+
+    fn frozen(self) -> DirRead<'a> {
+        DirRead {
+            force: self.force,
+            torque: self.torque,
+            bond_moment: self.bond_moment,
+        }
+    }
+}
+
+/// Read-only outputs of one layer of boundary z-slots.
+#[derive(Clone, Copy)]
+struct DirRead<'a> {
+    force: &'a [V3],
+    torque: &'a [V3],
+    bond_moment: &'a [V3],
+}
+
+/// Everything one slab of layers `[k0, k1)` may touch.
+struct Slab<'a> {
+    k0: usize,
+    k1: usize,
+    u: &'a mut [V3],
+    v: &'a mut [V3],
+    w: &'a mut [V3],
+    f_ext: &'a [V3],
+    inv_m: &'a [f64],
+    inv_i: &'a [f64],
+    x: DirMut<'a>,
+    y: DirMut<'a>,
+    /// z-slots of the layers `[k0, k1 - 1)`, plus `k1 - 1` if it is the top.
+    z: DirMut<'a>,
+    /// Boundary z-slots below the slab (layer `k0 - 1`), evaluated already.
+    z_below: Option<DirRead<'a>>,
+    /// Boundary z-slots of the slab's last layer, evaluated already.
+    z_top: Option<DirRead<'a>>,
+    layers: &'a mut [LayerSums],
+    breaks: &'a mut [Vec<BreakEvent>],
+}
+
+#[inline(always)]
+fn slot_break(d: usize, slot: usize, c: (CrackKind, f64, f64), ui: V3, uj: V3) -> BreakEvent {
+    BreakEvent {
+        dir: d as u8,
+        slot: slot as u32,
+        kind: c.0,
+        normal_stress_pa: c.1,
+        shear_stress_pa: c.2,
+        mean_displacement_m: scale(add(ui, uj), 0.5),
+    }
+}
+
+/// The fused pass over one slab.
+fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: bool>(
+    h: &Hot,
+    dims: [usize; 3],
+    s: &mut Slab<'_>,
+) {
+    let [px, py, _] = dims;
+    let layer = px * py;
+    let base = s.k0 * layer;
+    let breaks = &mut s.breaks[0];
+    breaks.clear();
+    for k in s.k0..s.k1 {
+        let lk = k - s.k0;
+        let mut sums = LayerSums::default();
+        // z-slots of this layer: computed here, or already (boundary).
+        let z_here = k + 1 < dims[2] && (k + 1 < s.k1 || s.z_top.is_none());
+        for iy in 0..py {
+            for ix in 0..px {
+                let l = lk * layer + iy * px + ix;
+                let (ui, vi, wi) = (s.u[l], s.v[l], s.w[l]);
+                // Own slots.
+                if ix + 1 < px {
+                    let o = slot::<MODEL, ROT, VISC>(
+                        h, 0, ui, s.u[l + 1], vi, s.v[l + 1], wi, s.w[l + 1], s.x.state(l),
+                    );
+                    if let Some(c) = o.crack {
+                        breaks.push(slot_break(0, base + l, c, ui, s.u[l + 1]));
+                    }
+                    s.x.force[l] = o.force;
+                    if ROT {
+                        s.x.torque[l] = o.torque;
+                    }
+                    sums.force_n[0] += o.elastic;
+                    sums.friction += o.friction;
+                }
+                if iy + 1 < py {
+                    let j = l + px;
+                    let o = slot::<MODEL, ROT, VISC>(
+                        h, 1, ui, s.u[j], vi, s.v[j], wi, s.w[j], s.y.state(l),
+                    );
+                    if let Some(c) = o.crack {
+                        breaks.push(slot_break(1, base + l, c, ui, s.u[j]));
+                    }
+                    s.y.force[l] = o.force;
+                    if ROT {
+                        s.y.torque[l] = o.torque;
+                    }
+                    sums.force_n[1] += o.elastic;
+                    sums.friction += o.friction;
+                }
+                if z_here {
+                    let j = l + layer;
+                    let o = slot::<MODEL, ROT, VISC>(
+                        h, 2, ui, s.u[j], vi, s.v[j], wi, s.w[j], s.z.state(l),
+                    );
+                    if let Some(c) = o.crack {
+                        breaks.push(slot_break(2, base + l, c, ui, s.u[j]));
+                    }
+                    s.z.force[l] = o.force;
+                    if ROT {
+                        s.z.torque[l] = o.torque;
+                    }
+                    sums.force_n[2] += o.elastic;
+                    sums.friction += o.friction;
+                }
+
+                // Gather, in a fixed order: external; below z, y, x; own x, y, z.
+                let mut f = s.f_ext[l];
+                let mut m = [0.0; 3];
+                if k > 0 {
+                    let (force, torque, moment) = if lk > 0 {
+                        let q = l - layer;
+                        (s.z.force[q], s.z.torque[q], s.z.bond_moment[q])
+                    } else {
+                        let zb = s.z_below.as_ref().expect("boundary below a slab");
+                        (zb.force[l], zb.torque[l], zb.bond_moment[l])
+                    };
+                    f = add(f, force);
+                    if ROT {
+                        m = add(m, torque);
+                        if MODEL == MODEL_PARALLEL {
+                            m = add(m, moment);
+                        }
+                    }
+                }
+                if iy > 0 {
+                    let q = l - px;
+                    f = add(f, s.y.force[q]);
+                    if ROT {
+                        m = add(m, s.y.torque[q]);
+                        if MODEL == MODEL_PARALLEL {
+                            m = add(m, s.y.bond_moment[q]);
+                        }
+                    }
+                }
+                if ix > 0 {
+                    let q = l - 1;
+                    f = add(f, s.x.force[q]);
+                    if ROT {
+                        m = add(m, s.x.torque[q]);
+                        if MODEL == MODEL_PARALLEL {
+                            m = add(m, s.x.bond_moment[q]);
+                        }
+                    }
+                }
+                if ix + 1 < px {
+                    f = sub(f, s.x.force[l]);
+                    if ROT {
+                        m = add(m, s.x.torque[l]);
+                        if MODEL == MODEL_PARALLEL {
+                            m = sub(m, s.x.bond_moment[l]);
+                        }
+                    }
+                }
+                if iy + 1 < py {
+                    f = sub(f, s.y.force[l]);
+                    if ROT {
+                        m = add(m, s.y.torque[l]);
+                        if MODEL == MODEL_PARALLEL {
+                            m = sub(m, s.y.bond_moment[l]);
+                        }
+                    }
+                }
+                if k + 1 < dims[2] {
+                    let (force, torque, moment) = if z_here {
+                        (s.z.force[l], s.z.torque[l], s.z.bond_moment[l])
+                    } else {
+                        let zt = s.z_top.as_ref().expect("boundary on top of a slab");
+                        let q = l - lk * layer;
+                        (zt.force[q], zt.torque[q], zt.bond_moment[q])
+                    };
+                    f = sub(f, force);
+                    if ROT {
+                        m = add(m, torque);
+                        if MODEL == MODEL_PARALLEL {
+                            m = sub(m, moment);
+                        }
+                    }
+                }
+
+                // Integrate (leapfrog). A fixed particle (inverse mass 0,
+                // tests only) is held by its support: its net force is a
+                // reaction, not an imbalance.
+                let inv_m = s.inv_m[l];
+                if inv_m > 0.0 {
+                    sums.net_n += norm(f);
+                }
+                let mut v = vi;
+                if LOCAL {
+                    f = local(f, v, h.alpha);
+                }
+                v = add(v, scale(f, inv_m * h.dt));
+                s.v[l] = v;
+                s.u[l] = add(ui, scale(v, h.dt));
+                if ROT {
+                    let mut w = wi;
+                    if LOCAL {
+                        m = local(m, w, h.alpha);
+                    }
+                    w = add(w, scale(m, s.inv_i[l] * h.dt));
+                    s.w[l] = w;
+                }
+            }
+        }
+        s.layers[lk] = sums;
+    }
+}
+
+fn run_slabs<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: bool>(
+    h: &Hot,
+    dims: [usize; 3],
+    starts: &[usize],
+    mut s: Slab<'_>,
+) {
+    let slabs = starts.len() - 1;
+    if slabs <= 1 {
+        run_slab::<MODEL, ROT, VISC, LOCAL>(h, dims, &mut s);
+        return;
+    }
+    let mid = slabs / 2;
+    let kb = starts[mid];
+    let (a, b) = split_slab(s, kb, dims, mid);
+    rayon::join(
+        || run_slabs::<MODEL, ROT, VISC, LOCAL>(h, dims, &starts[..=mid], a),
+        || run_slabs::<MODEL, ROT, VISC, LOCAL>(h, dims, &starts[mid..], b),
+    );
+}
+
+/// Split a slab at boundary layer `kb` (the boundary z-slots of layer
+/// `kb - 1` become shared read-only outputs); `mid` slabs go left.
+fn split_slab<'a>(s: Slab<'a>, kb: usize, dims: [usize; 3], mid: usize) -> (Slab<'a>, Slab<'a>) {
+    let layer = dims[0] * dims[1];
+    let at = (kb - s.k0) * layer;
+    let (u0, u1) = s.u.split_at_mut(at);
+    let (v0, v1) = s.v.split_at_mut(at);
+    let (w0, w1) = s.w.split_at_mut(at);
+    let (fe0, fe1) = s.f_ext.split_at(at);
+    let (im0, im1) = s.inv_m.split_at(at);
+    let (ii0, ii1) = s.inv_i.split_at(at);
+    let (x0, x1) = s.x.split(at);
+    let (y0, y1) = s.y.split(at);
+    let (z0, rest) = s.z.split(at - layer);
+    let (zb, z1) = rest.split(layer);
+    let boundary = zb.frozen();
+    let (l0, l1) = s.layers.split_at_mut(kb - s.k0);
+    let (b0, b1) = s.breaks.split_at_mut(mid);
+    (
+        Slab {
+            k0: s.k0,
+            k1: kb,
+            u: u0,
+            v: v0,
+            w: w0,
+            f_ext: fe0,
+            inv_m: im0,
+            inv_i: ii0,
+            x: x0,
+            y: y0,
+            z: z0,
+            z_below: s.z_below,
+            z_top: Some(boundary),
+            layers: l0,
+            breaks: b0,
+        },
+        Slab {
+            k0: kb,
+            k1: s.k1,
+            u: u1,
+            v: v1,
+            w: w1,
+            f_ext: fe1,
+            inv_m: im1,
+            inv_i: ii1,
+            x: x1,
+            y: y1,
+            z: z1,
+            z_below: Some(boundary),
+            z_top: s.z_top,
+            layers: l1,
+            breaks: b1,
+        },
+    )
+}
+
+/// Evaluate the z-slots crossing the slab boundaries (layers `kb - 1`)
+/// before the slabs run; their layer sums get the z part.
+fn boundaries<const MODEL: u8, const ROT: bool, const VISC: bool>(
+    h: &Hot,
+    dims: [usize; 3],
+    starts: &[usize],
+    p: &Particles,
+    z: &mut BondDir,
+    layers: &mut [LayerSums],
+    breaks: &mut Vec<BreakEvent>,
+) {
+    let layer = dims[0] * dims[1];
+    breaks.clear();
+    let mut zm = DirMut::of(z);
+    for &kb in &starts[1..starts.len() - 1] {
+        let k = kb - 1;
+        let mut sum = 0.0;
+        let mut friction = 0;
+        for i in k * layer..kb * layer {
+            let j = i + layer;
+            let (ui, uj) = (p.displacement_m[i], p.displacement_m[j]);
+            let o = slot::<MODEL, ROT, VISC>(
+                h,
+                2,
+                ui,
+                uj,
+                p.velocity_m_s[i],
+                p.velocity_m_s[j],
+                p.angular_velocity_rad_s[i],
+                p.angular_velocity_rad_s[j],
+                zm.state(i),
+            );
+            if let Some(c) = o.crack {
+                breaks.push(slot_break(2, i, c, ui, uj));
+            }
+            zm.force[i] = o.force;
+            if ROT {
+                zm.torque[i] = o.torque;
+            }
+            sum += o.elastic;
+            friction += o.friction;
+        }
+        // Stored in the layer's slot before its slab runs; the slab then
+        // leaves the z part alone (see `run_slab`'s `z_here`).
+        layers[k].force_n[2] = sum;
+        layers[k].friction = friction;
+    }
+}
+
+fn step_generic<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: bool>(
+    k: &KernelParams,
+    particles: &mut Particles,
+    bonds: &mut Bonds,
+    scratch: &mut Scratch,
+) {
+    let h = Hot::new(k);
+    let dims = k.dims;
+    let Scratch {
+        layers,
+        boundary_layers,
+        slab_starts: starts,
+        breaks,
+    } = scratch;
+    let nslabs = starts.len() - 1;
+    let (slab_breaks, boundary_breaks) = breaks.split_at_mut(nslabs);
+    boundaries::<MODEL, ROT, VISC>(
+        &h,
+        dims,
+        starts,
+        particles,
+        &mut bonds.dirs[2],
+        boundary_layers,
+        &mut boundary_breaks[0],
+    );
+    let [bx, by, bz] = &mut bonds.dirs;
+    let slab = Slab {
+        k0: 0,
+        k1: dims[2],
+        u: &mut particles.displacement_m,
+        v: &mut particles.velocity_m_s,
+        w: &mut particles.angular_velocity_rad_s,
+        f_ext: &particles.external_force_n,
+        inv_m: &particles.inverse_mass_kg,
+        inv_i: &particles.inverse_inertia,
+        x: DirMut::of(bx),
+        y: DirMut::of(by),
+        z: DirMut::of(bz),
+        z_below: None,
+        z_top: None,
+        layers,
+        breaks: slab_breaks,
+    };
+    run_slabs::<MODEL, ROT, VISC, LOCAL>(&h, dims, starts, slab);
+    // Merge the boundary layers' z part (the slab left it at zero).
+    for &kb in &starts[1..nslabs] {
+        let k = kb - 1;
+        layers[k].force_n[2] = boundary_layers[k].force_n[2];
+        layers[k].friction += boundary_layers[k].friction;
+    }
+}
+
+/// One explicit step with the kernel instantiated for `fx`.
+pub fn step(
+    k: &KernelParams,
+    fx: EffectSet,
+    particles: &mut Particles,
+    bonds: &mut Bonds,
+    scratch: &mut Scratch,
+) {
+    macro_rules! go {
+        ($m:expr, $r:expr, $v:expr, $l:expr) => {
+            step_generic::<$m, $r, $v, $l>(k, particles, bonds, scratch)
+        };
+    }
+    macro_rules! by_model {
+        ($r:expr, $v:expr, $l:expr) => {
+            match fx.model {
+                MODEL_NONE => go!(MODEL_NONE, $r, $v, $l),
+                MODEL_CONTACT => go!(MODEL_CONTACT, $r, $v, $l),
+                _ => go!(MODEL_PARALLEL, $r, $v, $l),
+            }
+        };
+    }
+    match (fx.rotation, fx.viscous, fx.local) {
+        (false, false, false) => by_model!(false, false, false),
+        (false, false, true) => by_model!(false, false, true),
+        (false, true, false) => by_model!(false, true, false),
+        (false, true, true) => by_model!(false, true, true),
+        (true, false, false) => by_model!(true, false, false),
+        (true, false, true) => by_model!(true, false, true),
+        (true, true, false) => by_model!(true, true, false),
+        (true, true, true) => by_model!(true, true, true),
+    }
+}
+
+/// Reduce the per-layer partials in layer order, and move this step's
+/// breaks into `out` sorted by bond id.
+pub fn reduce(scratch: &Scratch, lattice: &Lattice, out: &mut Vec<(u32, BreakEvent)>) -> StepSums {
+    let mut s = StepSums::default();
+    for l in &scratch.layers {
+        s.interaction_force_n += (l.force_n[0] + l.force_n[1]) + l.force_n[2];
+        s.net_force_n += l.net_n;
+        s.friction_work += l.friction;
+    }
+    let start = out.len();
+    for list in &scratch.breaks {
+        for b in list {
+            let id = lattice
+                .bond_id(b.dir as usize, b.slot as usize)
+                .expect("a break is always on an existing bond");
+            out.push((id, *b));
+        }
+    }
+    out[start..].sort_unstable_by_key(|(id, _)| *id);
+    s.breaks = (out.len() - start) as u64;
+    s
+}

@@ -1,0 +1,664 @@
+//! Material sets: what a TOML file may say (unknown keys are rejected), the
+//! dotted-key override machinery shared by `--set` and `--sweep`, and the
+//! validated, header-resolved parameters the mechanics run with.
+//!
+//! Conventions (DESIGN §3): contact stiffnesses are *per ball* (PFC); two
+//! equal balls in series give a contact stiffness `k/2`. Parallel-bond
+//! stiffnesses are per unit area [N/m³] of a disc of radius `λR`.
+
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::error::DemError;
+
+/// A material file as written. Every table is `deny_unknown_fields`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialFile {
+    /// Defaults to the file stem.
+    pub name: Option<String>,
+    /// Optional: if given it must equal the recording's radius.
+    pub particle_radius_m: Option<f64>,
+    pub density_kg_m3: f64,
+    pub contact: ContactSpec,
+    #[serde(default)]
+    pub damping: DampingSpec,
+    #[serde(default)]
+    pub bond: BondSpec,
+    #[serde(default)]
+    pub relaxation: RelaxationSpec,
+    #[serde(default)]
+    pub outputs: OutputSpec,
+    #[serde(default)]
+    pub effects: EffectsSpec,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSpec {
+    /// Per-ball normal stiffness k_n [N/m] (contact: k_n/2 for equal balls).
+    pub normal_stiffness_n_m: f64,
+    /// Per-ball shear stiffness k_s [N/m].
+    pub shear_stiffness_n_m: f64,
+    /// Coulomb friction coefficient μ of unbonded (or broken) contacts.
+    #[serde(default)]
+    pub friction: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DampingKind {
+    /// No damping at all (only for tests of conservative dynamics).
+    None,
+    /// Contact viscous damping `2ζ√(K m_i m_j/(m_i+m_j))` (the paper).
+    Viscous,
+    /// PFC local non-viscous damping `−α |F| sign(v)` per component.
+    Local,
+    /// Both of the above.
+    Both,
+}
+
+impl DampingKind {
+    pub fn viscous(self) -> bool {
+        matches!(self, DampingKind::Viscous | DampingKind::Both)
+    }
+    pub fn local(self) -> bool {
+        matches!(self, DampingKind::Local | DampingKind::Both)
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DampingSpec {
+    #[serde(default = "default_damping_kind")]
+    pub kind: DampingKind,
+    /// Critical damping ratio ζ of the contact dashpots.
+    #[serde(default = "default_damping_ratio")]
+    pub ratio: f64,
+    /// Local damping coefficient α (PFC default 0.7).
+    #[serde(default = "default_local_coefficient")]
+    pub local_coefficient: f64,
+}
+
+fn default_damping_kind() -> DampingKind {
+    DampingKind::Viscous
+}
+fn default_damping_ratio() -> f64 {
+    0.7
+}
+fn default_local_coefficient() -> f64 {
+    0.7
+}
+
+impl Default for DampingSpec {
+    fn default() -> Self {
+        Self {
+            kind: default_damping_kind(),
+            ratio: default_damping_ratio(),
+            local_coefficient: default_local_coefficient(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BondModelKind {
+    /// Unbonded frictional contacts only.
+    #[default]
+    None,
+    /// Contact bond: linear contact continued into tension (paper Table 4).
+    Contact,
+    /// Potyondy–Cundall parallel bond carrying force and moment (Table 1).
+    Parallel,
+}
+
+/// Bond parameters. A flat table (not a tagged enum) so that a key that the
+/// chosen model does not use is named in a clear error.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BondSpec {
+    #[serde(default)]
+    pub model: BondModelKind,
+    // Parallel bond.
+    pub normal_stiffness_n_m3: Option<f64>,
+    pub shear_stiffness_n_m3: Option<f64>,
+    /// Sets both normal and shear stiffness.
+    pub stiffness_n_m3: Option<f64>,
+    pub normal_strength_pa: Option<f64>,
+    pub shear_strength_pa: Option<f64>,
+    /// Sets both σ̄_c and τ̄_c.
+    pub strength_pa: Option<f64>,
+    /// Bond radius λ as a fraction of the particle radius.
+    pub radius_ratio: Option<f64>,
+    // Contact bond.
+    pub normal_strength_n: Option<f64>,
+    pub shear_strength_n: Option<f64>,
+    /// Sets both F_n,max and F_s,max.
+    pub strength_n: Option<f64>,
+    /// Both strengths as a multiple of the recording's capillary force scale `f`.
+    pub strength_over_force_scale: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EngineKind {
+    /// Damped explicit dynamic relaxation (the paper).
+    #[default]
+    Dynamic,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RelaxationSpec {
+    #[serde(default)]
+    pub engine: EngineKind,
+    /// Stop a frame when the mean unbalanced-force ratio falls below this.
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
+    /// Step cap per frame (the paper: 500).
+    #[serde(default = "default_max_steps")]
+    pub max_steps: u64,
+    /// Fraction of the critical time step actually used.
+    #[serde(default = "default_safety")]
+    pub safety_factor: f64,
+    /// Factor on every mass and moment of inertia (1 = physical masses).
+    #[serde(default = "default_mass_scaling")]
+    pub mass_scaling: f64,
+}
+
+fn default_tolerance() -> f64 {
+    1e-4
+}
+fn default_max_steps() -> u64 {
+    500
+}
+fn default_safety() -> f64 {
+    0.8
+}
+fn default_mass_scaling() -> f64 {
+    1.0
+}
+
+impl Default for RelaxationSpec {
+    fn default() -> Self {
+        Self {
+            engine: EngineKind::Dynamic,
+            tolerance: default_tolerance(),
+            max_steps: default_max_steps(),
+            safety_factor: default_safety(),
+            mass_scaling: default_mass_scaling(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Write a contact-force snapshot every this many frames (0 = never).
+    #[serde(default)]
+    pub snapshot_every_frames: u64,
+    /// Write a snapshot of the last frame.
+    #[serde(default)]
+    pub snapshot_last: bool,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EffectsSpec {
+    /// Integrate particle rotation. Default: only when the bond model
+    /// carries moments (parallel bonds).
+    pub rotation: Option<bool>,
+}
+
+/// Bond model with its parameters resolved to absolute SI values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BondModel {
+    None,
+    Contact {
+        normal_strength_n: f64,
+        shear_strength_n: f64,
+    },
+    Parallel {
+        normal_stiffness_n_m3: f64,
+        shear_stiffness_n_m3: f64,
+        normal_strength_pa: f64,
+        shear_strength_pa: f64,
+        radius_ratio: f64,
+    },
+}
+
+impl BondModel {
+    pub fn carries_moments(&self) -> bool {
+        matches!(self, BondModel::Parallel { .. })
+    }
+}
+
+/// A validated material set, resolved against a recording header.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Material {
+    pub name: String,
+    pub particle_radius_m: f64,
+    pub density_kg_m3: f64,
+    pub normal_stiffness_n_m: f64,
+    pub shear_stiffness_n_m: f64,
+    pub friction: f64,
+    pub damping_kind: DampingKind,
+    pub damping_ratio: f64,
+    pub local_damping: f64,
+    pub bond: BondModel,
+    pub rotation: bool,
+    pub tolerance: f64,
+    pub max_steps: u64,
+    pub safety_factor: f64,
+    pub mass_scaling: f64,
+    pub snapshot_every_frames: u64,
+    pub snapshot_last: bool,
+    pub engine: EngineKind,
+}
+
+/// A material file read and overridden, not yet resolved against a header.
+#[derive(Debug, Clone)]
+pub struct MaterialSource {
+    /// Where it came from (for error messages).
+    pub path: String,
+    pub name: String,
+    pub table: toml::Table,
+}
+
+impl MaterialSource {
+    pub fn read(path: &Path) -> Result<Self, DemError> {
+        let text = std::fs::read_to_string(path).map_err(|e| DemError::Material {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "material".into());
+        Self::parse(&path.display().to_string(), &stem, &text)
+    }
+
+    /// Parse TOML text; `default_name` is used when the file has no `name`.
+    pub fn parse(path: &str, default_name: &str, text: &str) -> Result<Self, DemError> {
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| DemError::Material {
+            path: path.into(),
+            reason: e.to_string(),
+        })?;
+        let name = match table.get("name") {
+            Some(toml::Value::String(s)) => s.clone(),
+            Some(other) => {
+                return Err(DemError::Material {
+                    path: path.into(),
+                    reason: format!("name must be a string, got {other}"),
+                });
+            }
+            None => default_name.to_string(),
+        };
+        let src = Self {
+            path: path.into(),
+            name,
+            table,
+        };
+        // Fail early on schema errors, before any recording is read.
+        src.file()?;
+        Ok(src)
+    }
+
+    /// Apply `dotted.key=value`; the value is read as a TOML value
+    /// (number, bool, string…), or as a bare string if it is not one.
+    pub fn set(&mut self, assignment: &str) -> Result<(), DemError> {
+        let (key, value) = assignment.split_once('=').ok_or_else(|| DemError::Material {
+            path: self.path.clone(),
+            reason: format!("override {assignment:?} is not of the form dotted.key=value"),
+        })?;
+        self.set_value(key.trim(), value.trim())
+    }
+
+    pub fn set_value(&mut self, key: &str, value: &str) -> Result<(), DemError> {
+        let parsed: toml::Value = value
+            .parse()
+            .unwrap_or_else(|_| toml::Value::String(value.to_string()));
+        let parts: Vec<&str> = key.split('.').collect();
+        if parts.iter().any(|p| p.is_empty()) {
+            return Err(DemError::Material {
+                path: self.path.clone(),
+                reason: format!("override key {key:?} has an empty component"),
+            });
+        }
+        let mut table = &mut self.table;
+        for part in &parts[..parts.len() - 1] {
+            let entry = table
+                .entry(part.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            table = match entry {
+                toml::Value::Table(t) => t,
+                _ => {
+                    return Err(DemError::Material {
+                        path: self.path.clone(),
+                        reason: format!("override {key:?}: {part:?} is not a table"),
+                    });
+                }
+            };
+        }
+        table.insert(parts[parts.len() - 1].to_string(), parsed.clone());
+        if key == "name" {
+            if let toml::Value::String(s) = parsed {
+                self.name = s;
+            }
+        }
+        // Reject unknown keys and wrong types at once, naming the override.
+        self.file().map_err(|e| DemError::Material {
+            path: self.path.clone(),
+            reason: format!("after override {key}={value}: {e}"),
+        })?;
+        Ok(())
+    }
+
+    pub fn file(&self) -> Result<MaterialFile, DemError> {
+        self.table
+            .clone()
+            .try_into()
+            .map_err(|e: toml::de::Error| DemError::Material {
+                path: self.path.clone(),
+                reason: e.to_string().trim().to_string(),
+            })
+    }
+
+    /// Validate and resolve against the recording's radius and force scale.
+    pub fn resolve(&self, header_radius_m: f64, force_scale_n: f64) -> Result<Material, DemError> {
+        resolve(&self.file()?, &self.name, &self.path, header_radius_m, force_scale_n)
+    }
+}
+
+fn positive(path: &str, key: &str, v: f64) -> Result<f64, DemError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(DemError::Material {
+            path: path.into(),
+            reason: format!("{key} = {v} must be a positive finite number"),
+        })
+    }
+}
+
+fn non_negative(path: &str, key: &str, v: f64) -> Result<f64, DemError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(DemError::Material {
+            path: path.into(),
+            reason: format!("{key} = {v} must be a finite number ≥ 0"),
+        })
+    }
+}
+
+/// One of a "both" key and a pair of specific keys.
+fn pair(
+    path: &str,
+    both: (&str, Option<f64>),
+    normal: (&str, Option<f64>),
+    shear: (&str, Option<f64>),
+) -> Result<(f64, f64), DemError> {
+    let err = |reason: String| DemError::Material {
+        path: path.into(),
+        reason,
+    };
+    match (both.1, normal.1, shear.1) {
+        (Some(b), None, None) => Ok((b, b)),
+        (None, Some(n), Some(s)) => Ok((n, s)),
+        (Some(_), _, _) => Err(err(format!(
+            "bond.{} and bond.{}/{} are exclusive",
+            both.0, normal.0, shear.0
+        ))),
+        _ => Err(err(format!(
+            "give bond.{} or both bond.{} and bond.{}",
+            both.0, normal.0, shear.0
+        ))),
+    }
+}
+
+fn resolve(
+    f: &MaterialFile,
+    name: &str,
+    path: &str,
+    header_radius_m: f64,
+    force_scale_n: f64,
+) -> Result<Material, DemError> {
+    let err = |reason: String| DemError::Material {
+        path: path.into(),
+        reason,
+    };
+    if let Some(r) = f.particle_radius_m {
+        // Exact comparison up to round-off of a decimal literal.
+        if (r - header_radius_m).abs() > 1e-9 * header_radius_m.abs() {
+            return Err(DemError::Mismatch(format!(
+                "material {name} ({path}) has particle_radius_m = {r:e} m but the recording has {header_radius_m:e} m"
+            )));
+        }
+    }
+    positive(path, "density_kg_m3", f.density_kg_m3)?;
+    positive(
+        path,
+        "contact.normal_stiffness_n_m",
+        f.contact.normal_stiffness_n_m,
+    )?;
+    positive(
+        path,
+        "contact.shear_stiffness_n_m",
+        f.contact.shear_stiffness_n_m,
+    )?;
+    non_negative(path, "contact.friction", f.contact.friction)?;
+    non_negative(path, "damping.ratio", f.damping.ratio)?;
+    let alpha = non_negative(path, "damping.local_coefficient", f.damping.local_coefficient)?;
+    if alpha >= 1.0 {
+        return Err(err(format!(
+            "damping.local_coefficient = {alpha} must be below 1"
+        )));
+    }
+    let b = &f.bond;
+    let parallel_keys = [
+        ("normal_stiffness_n_m3", b.normal_stiffness_n_m3),
+        ("shear_stiffness_n_m3", b.shear_stiffness_n_m3),
+        ("stiffness_n_m3", b.stiffness_n_m3),
+        ("normal_strength_pa", b.normal_strength_pa),
+        ("shear_strength_pa", b.shear_strength_pa),
+        ("strength_pa", b.strength_pa),
+        ("radius_ratio", b.radius_ratio),
+    ];
+    let contact_keys = [
+        ("normal_strength_n", b.normal_strength_n),
+        ("shear_strength_n", b.shear_strength_n),
+        ("strength_n", b.strength_n),
+        ("strength_over_force_scale", b.strength_over_force_scale),
+    ];
+    let unused = |keys: &[(&str, Option<f64>)], model: &str| -> Result<(), DemError> {
+        if let Some((k, _)) = keys.iter().find(|(_, v)| v.is_some()) {
+            return Err(err(format!("bond.{k} is not used by bond model {model}")));
+        }
+        Ok(())
+    };
+    let bond = match b.model {
+        BondModelKind::None => {
+            unused(&parallel_keys, "none")?;
+            unused(&contact_keys, "none")?;
+            BondModel::None
+        }
+        BondModelKind::Contact => {
+            unused(&parallel_keys, "contact")?;
+            let (n, s) = match (b.strength_over_force_scale, b.strength_n) {
+                (Some(_), Some(_)) => {
+                    return Err(err(
+                        "bond.strength_over_force_scale and bond.strength_n are exclusive".into(),
+                    ));
+                }
+                (Some(x), None) if b.normal_strength_n.is_none() && b.shear_strength_n.is_none() => {
+                    let x = positive(path, "bond.strength_over_force_scale", x)?;
+                    let f = positive(path, "recording force_scale_n", force_scale_n)?;
+                    (x * f, x * f)
+                }
+                (Some(_), None) => {
+                    return Err(err(
+                        "bond.strength_over_force_scale and bond.normal_strength_n/shear_strength_n are exclusive".into(),
+                    ));
+                }
+                _ => pair(
+                    path,
+                    ("strength_n", b.strength_n),
+                    ("normal_strength_n", b.normal_strength_n),
+                    ("shear_strength_n", b.shear_strength_n),
+                )?,
+            };
+            BondModel::Contact {
+                normal_strength_n: positive(path, "bond normal strength", n)?,
+                shear_strength_n: positive(path, "bond shear strength", s)?,
+            }
+        }
+        BondModelKind::Parallel => {
+            unused(&contact_keys, "parallel")?;
+            let (kn, ks) = pair(
+                path,
+                ("stiffness_n_m3", b.stiffness_n_m3),
+                ("normal_stiffness_n_m3", b.normal_stiffness_n_m3),
+                ("shear_stiffness_n_m3", b.shear_stiffness_n_m3),
+            )?;
+            let (sn, ss) = pair(
+                path,
+                ("strength_pa", b.strength_pa),
+                ("normal_strength_pa", b.normal_strength_pa),
+                ("shear_strength_pa", b.shear_strength_pa),
+            )?;
+            let lambda = b
+                .radius_ratio
+                .ok_or_else(|| err("bond.radius_ratio is required for parallel bonds".into()))?;
+            if !(lambda > 0.0 && lambda <= 1.0) {
+                return Err(err(format!("bond.radius_ratio = {lambda} must be in (0, 1]")));
+            }
+            BondModel::Parallel {
+                normal_stiffness_n_m3: non_negative(path, "bond normal stiffness", kn)?,
+                shear_stiffness_n_m3: non_negative(path, "bond shear stiffness", ks)?,
+                normal_strength_pa: positive(path, "bond normal strength", sn)?,
+                shear_strength_pa: positive(path, "bond shear strength", ss)?,
+                radius_ratio: lambda,
+            }
+        }
+    };
+    let r = &f.relaxation;
+    non_negative(path, "relaxation.tolerance", r.tolerance)?;
+    if r.max_steps == 0 {
+        return Err(err("relaxation.max_steps must be at least 1".into()));
+    }
+    let safety = positive(path, "relaxation.safety_factor", r.safety_factor)?;
+    if safety > 1.0 {
+        return Err(err(format!(
+            "relaxation.safety_factor = {safety} must not exceed 1 (the stability limit)"
+        )));
+    }
+    positive(path, "relaxation.mass_scaling", r.mass_scaling)?;
+    Ok(Material {
+        name: name.to_string(),
+        particle_radius_m: header_radius_m,
+        density_kg_m3: f.density_kg_m3,
+        normal_stiffness_n_m: f.contact.normal_stiffness_n_m,
+        shear_stiffness_n_m: f.contact.shear_stiffness_n_m,
+        friction: f.contact.friction,
+        damping_kind: f.damping.kind,
+        damping_ratio: f.damping.ratio,
+        local_damping: alpha,
+        bond,
+        rotation: f.effects.rotation.unwrap_or(bond.carries_moments()),
+        tolerance: r.tolerance,
+        max_steps: r.max_steps,
+        safety_factor: safety,
+        mass_scaling: r.mass_scaling,
+        snapshot_every_frames: f.outputs.snapshot_every_frames,
+        snapshot_last: f.outputs.snapshot_last,
+        engine: r.engine,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ALUMINA: &str = include_str!("../../materials/stiff-alumina.toml");
+    const GEL: &str = include_str!("../../materials/soft-gel.toml");
+
+    #[test]
+    fn shipped_materials_resolve_to_the_paper_tables() {
+        // Table 1.
+        let m = MaterialSource::parse("a", "x", ALUMINA)
+            .unwrap()
+            .resolve(250e-9, 1e-7)
+            .unwrap();
+        assert_eq!(m.name, "stiff-alumina");
+        assert_eq!(m.density_kg_m3, 3230.0);
+        assert_eq!(m.normal_stiffness_n_m, 3e4);
+        assert_eq!(m.friction, 0.5);
+        assert_eq!(m.damping_ratio, 0.7);
+        assert!(m.rotation);
+        assert_eq!(
+            m.bond,
+            BondModel::Parallel {
+                normal_stiffness_n_m3: 8e14,
+                shear_stiffness_n_m3: 8e14,
+                normal_strength_pa: 1.6e4,
+                shear_strength_pa: 1.6e4,
+                radius_ratio: 0.5858
+            }
+        );
+        assert_eq!(m.max_steps, 500);
+        // Table 4: strength = 2 × the recording's force scale.
+        let g = MaterialSource::parse("g", "x", GEL)
+            .unwrap()
+            .resolve(250e-9, 3e-7)
+            .unwrap();
+        assert!(!g.rotation);
+        assert_eq!(
+            g.bond,
+            BondModel::Contact {
+                normal_strength_n: 6e-7,
+                shear_strength_n: 6e-7
+            }
+        );
+    }
+
+    #[test]
+    fn unknown_keys_and_mismatches_are_clear_errors() {
+        let bad = format!("{ALUMINA}\nfoo = 1\n");
+        let e = MaterialSource::parse("a", "x", &bad).unwrap_err().to_string();
+        assert!(e.contains("foo"), "{e}");
+        let e = MaterialSource::parse("a", "x", ALUMINA)
+            .unwrap()
+            .resolve(300e-9, 1e-7)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("particle_radius_m") && e.contains("3e-7"), "{e}");
+        let mut s = MaterialSource::parse("a", "x", ALUMINA).unwrap();
+        let e = s.set("bond.strenght_pa=3").unwrap_err().to_string();
+        assert!(e.contains("strenght_pa"), "{e}");
+        let mut s = MaterialSource::parse("a", "x", ALUMINA).unwrap();
+        s.set("bond.model=none").unwrap();
+        let e = s.resolve(250e-9, 1.0).unwrap_err().to_string();
+        assert!(e.contains("not used by bond model none"), "{e}");
+    }
+
+    #[test]
+    fn overrides_replace_values() {
+        let mut s = MaterialSource::parse("a", "x", ALUMINA).unwrap();
+        s.set("bond.strength_pa=4e3").unwrap();
+        s.set("relaxation.max_steps=1000").unwrap();
+        s.set("damping.kind=both").unwrap();
+        let m = s.resolve(250e-9, 1.0).unwrap();
+        match m.bond {
+            BondModel::Parallel {
+                normal_strength_pa,
+                shear_strength_pa,
+                ..
+            } => assert_eq!((normal_strength_pa, shear_strength_pa), (4e3, 4e3)),
+            _ => panic!(),
+        }
+        assert_eq!(m.max_steps, 1000);
+        assert_eq!(m.damping_kind, DampingKind::Both);
+    }
+}

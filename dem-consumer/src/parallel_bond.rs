@@ -1,0 +1,87 @@
+//! Potyondy–Cundall (2004) parallel bond: a cemented disc of radius
+//! `R̄ = λR` at the contact, with normal/shear stiffness per unit area
+//! `k̄_n, k̄_s` [N/m³], carrying force *and* moment in parallel with the
+//! contact. It breaks when the peak tensile stress
+//! `σ = −F̄_n/A + |M̄_s| R̄/I` reaches `σ̄_c` (normal crack) or the peak shear
+//! stress `τ = |F̄_s|/A + |M̄_n| R̄/J` reaches `τ̄_c` (shear crack), with
+//! `A = πR̄²`, `I = πR̄⁴/4`, `J = πR̄⁴/2`. `F̄_n` is positive in compression.
+
+use protocol::CrackKind;
+
+use crate::vec3::{V3, dot, norm, scale, sub};
+
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ParallelBond {
+    pub radius_m: f64,
+    pub area_m2: f64,
+    pub inertia_m4: f64,
+    pub polar_m4: f64,
+    /// `k̄_n A` [N/m]: normal force per unit overlap.
+    pub normal_n_m: f64,
+    /// `k̄_s A` [N/m].
+    pub shear_n_m: f64,
+    /// `k̄_n I` [N·m/rad]: bending moment per unit relative rotation.
+    pub bending_nm: f64,
+    /// `k̄_s J` [N·m/rad]: twisting moment per unit relative rotation.
+    pub twisting_nm: f64,
+    pub normal_strength_pa: f64,
+    pub shear_strength_pa: f64,
+}
+
+impl ParallelBond {
+    pub fn new(
+        particle_radius_m: f64,
+        radius_ratio: f64,
+        normal_stiffness_n_m3: f64,
+        shear_stiffness_n_m3: f64,
+        normal_strength_pa: f64,
+        shear_strength_pa: f64,
+    ) -> Self {
+        let r = radius_ratio * particle_radius_m;
+        let area = std::f64::consts::PI * r * r;
+        let inertia = std::f64::consts::PI * r.powi(4) / 4.0;
+        let polar = 2.0 * inertia;
+        Self {
+            radius_m: r,
+            area_m2: area,
+            inertia_m4: inertia,
+            polar_m4: polar,
+            normal_n_m: normal_stiffness_n_m3 * area,
+            shear_n_m: shear_stiffness_n_m3 * area,
+            bending_nm: normal_stiffness_n_m3 * inertia,
+            twisting_nm: shear_stiffness_n_m3 * polar,
+            normal_strength_pa,
+            shear_strength_pa,
+        }
+    }
+
+    /// Peak tensile and shear stress in the disc for bond force normal
+    /// component `f_n` (compression positive), shear force `f_s` and moment
+    /// `m` (on the upper particle), with `n` the current bond normal.
+    #[inline(always)]
+    pub fn stresses(&self, f_n: f64, f_s: V3, m: V3, n: V3) -> (f64, f64) {
+        let m_n = dot(m, n);
+        let m_s = norm(sub(m, scale(n, m_n)));
+        let sigma = -f_n / self.area_m2 + m_s * self.radius_m / self.inertia_m4;
+        let tau = norm(f_s) / self.area_m2 + m_n.abs() * self.radius_m / self.polar_m4;
+        (sigma, tau)
+    }
+
+    /// The crack a stress state causes, if any. When both limits are
+    /// reached in the same step, the one exceeded by the larger ratio wins
+    /// (normal on a tie).
+    #[inline(always)]
+    pub fn crack(&self, sigma: f64, tau: f64) -> Option<CrackKind> {
+        let rn = sigma / self.normal_strength_pa;
+        let rs = tau / self.shear_strength_pa;
+        if rn >= 1.0 || rs >= 1.0 {
+            Some(if rn >= rs {
+                CrackKind::Normal
+            } else {
+                CrackKind::Shear
+            })
+        } else {
+            None
+        }
+    }
+}

@@ -1,0 +1,164 @@
+//! Quasi-static relaxation of one frame, behind a small trait so that a
+//! second (static, implicit) engine can sit beside the dynamic one: the
+//! replay only calls [`Relaxation::relax`] on an [`Engine`].
+//!
+//! **Unbalanced-force ratio** (the convergence measure, defined only here):
+//!
+//! ```text
+//!            mean_p |F_ext,p + Σ_b F_b→p|
+//! ratio = ───────────────────────────────────────────────
+//!          max( mean_b |F_b,elastic| , mean_p |F_ext,p| )
+//! ```
+//!
+//! Numerator: the net force on each particle (capillary + all interaction
+//! forces including dashpots, before local damping), averaged over all
+//! particles. Denominator: the elastic interaction force (contact + bond,
+//! without dashpots) averaged over all lattice-neighbour pairs (broken and
+//! separated pairs count as zero), or the mean applied force if that is
+//! larger — the guard that keeps the ratio finite and ≤ 1 at the first step
+//! of a loading, when no interaction carries force yet. Zero numerator
+//! (e.g. all forces zero) gives 0. Moments are not part of the measure.
+//! Measured at the forces of each step (before that step's integration).
+//! Particles held fixed (inverse mass 0; only tests do this) are left out
+//! of the numerator: their net force is a support reaction.
+
+use crate::dem::Dem;
+use crate::kernel::BreakEvent;
+use crate::material::{EngineKind, Material};
+
+/// The convergence measure; see the module documentation.
+pub fn unbalanced_ratio(
+    net_force_sum_n: f64,
+    particles: usize,
+    interaction_force_sum_n: f64,
+    bonds: usize,
+    mean_external_force_n: f64,
+) -> f64 {
+    let num = net_force_sum_n / particles.max(1) as f64;
+    let den = (interaction_force_sum_n / bonds.max(1) as f64).max(mean_external_force_n);
+    if num == 0.0 {
+        0.0
+    } else if den > 0.0 {
+        num / den
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// What relaxing one frame achieved.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RelaxOutcome {
+    pub steps: u64,
+    pub unbalanced_ratio: f64,
+    pub converged: bool,
+    pub kinetic_energy_j: f64,
+    pub max_displacement_m: f64,
+    pub bonds_broken: u32,
+}
+
+/// A way of bringing the model to equilibrium under its current external
+/// forces. `on_break(bond id, event, step within the frame)` is called for
+/// every bond that breaks, in order.
+pub trait Relaxation {
+    fn name(&self) -> &'static str;
+    fn relax(
+        &mut self,
+        dem: &mut Dem,
+        on_break: &mut dyn FnMut(u32, &BreakEvent, u64),
+    ) -> RelaxOutcome;
+}
+
+/// Damped explicit dynamic relaxation: step until the ratio is below the
+/// tolerance or the step cap is reached (the paper: 500 steps).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DynamicRelaxation {
+    pub tolerance: f64,
+    pub max_steps: u64,
+}
+
+impl Relaxation for DynamicRelaxation {
+    fn name(&self) -> &'static str {
+        "dynamic"
+    }
+
+    fn relax(
+        &mut self,
+        dem: &mut Dem,
+        on_break: &mut dyn FnMut(u32, &BreakEvent, u64),
+    ) -> RelaxOutcome {
+        let mut steps = 0;
+        let mut ratio = f64::INFINITY;
+        let mut converged = false;
+        let mut broken = 0u32;
+        while steps < self.max_steps {
+            let sums = dem.step();
+            for (id, b) in &dem.breaks {
+                on_break(*id, b, steps);
+            }
+            broken += sums.breaks as u32;
+            steps += 1;
+            ratio = dem.ratio(&sums);
+            if ratio < self.tolerance {
+                converged = true;
+                break;
+            }
+        }
+        RelaxOutcome {
+            steps,
+            unbalanced_ratio: ratio,
+            converged,
+            kinetic_energy_j: dem.kinetic_energy_j(),
+            max_displacement_m: dem.max_displacement_m(),
+            bonds_broken: broken,
+        }
+    }
+}
+
+/// The engines a material can select (`relaxation.engine`). A static
+/// (implicit) engine is a new variant here and nothing else changes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Engine {
+    Dynamic(DynamicRelaxation),
+}
+
+impl Engine {
+    pub fn for_material(m: &Material) -> Self {
+        match m.engine {
+            EngineKind::Dynamic => Engine::Dynamic(DynamicRelaxation {
+                tolerance: m.tolerance,
+                max_steps: m.max_steps,
+            }),
+        }
+    }
+}
+
+impl Relaxation for Engine {
+    fn name(&self) -> &'static str {
+        match self {
+            Engine::Dynamic(e) => e.name(),
+        }
+    }
+
+    fn relax(
+        &mut self,
+        dem: &mut Dem,
+        on_break: &mut dyn FnMut(u32, &BreakEvent, u64),
+    ) -> RelaxOutcome {
+        match self {
+            Engine::Dynamic(e) => e.relax(dem, on_break),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ratio_guards() {
+        assert_eq!(unbalanced_ratio(0.0, 4, 0.0, 3, 0.0), 0.0);
+        // First step of a loading: nothing but the applied force → 1.
+        assert_eq!(unbalanced_ratio(4.0, 4, 0.0, 3, 1.0), 1.0);
+        assert_eq!(unbalanced_ratio(1.0, 1, 6.0, 3, 0.5), 0.5);
+    }
+}

@@ -1,0 +1,327 @@
+//! Replaying one recording against one material set: rebuild the lattice
+//! from the header, relax every frame, write the records.
+//!
+//! Output order (one MCAP timeline): the producer's header; then, as the
+//! input goes, the producer's drying stats and end record passed through,
+//! and for every force frame its `BondBreak`s as they happen, one
+//! `EquilibriumReport`, one `FrameCrackCounts` and, when due, a
+//! `ContactForceSnapshot` (frames whose `seq` is a multiple of
+//! `outputs.snapshot_every_frames`, and the last frame if
+//! `outputs.snapshot_last`); finally one `RunSummary` whose `status` is
+//! "complete" or why the run stopped. Whatever was computed before an error
+//! is written and the output is finalised.
+
+use std::time::Instant;
+
+use protocol::{
+    BondBreak, ContactForceSnapshot, CrackCounts, DryingPeriod, EquilibriumReport, ForceFrame,
+    FrameCrackCounts, Message, MessageSink, MessageSource, RecordingHeader, RunSummary,
+};
+
+use crate::dem::Dem;
+use crate::error::DemError;
+use crate::frame::{apply, lattice_from_header};
+use crate::kernel::BreakEvent;
+use crate::material::{BondModel, MaterialSource};
+use crate::relax::{Engine, Relaxation};
+
+/// Status of a run that processed its whole input.
+pub const COMPLETE: &str = "complete";
+
+/// Turn a protocol source into the replay's input, stopping at the first error.
+pub fn source_items(
+    src: &mut dyn MessageSource,
+) -> impl Iterator<Item = Result<Message, String>> + '_ {
+    let mut failed = false;
+    std::iter::from_fn(move || {
+        if failed {
+            return None;
+        }
+        match src.next_message()? {
+            Ok(m) => Some(Ok(m)),
+            Err(e) => {
+                failed = true;
+                Some(Err(format!("input error: {e}")))
+            }
+        }
+    })
+}
+
+struct Running {
+    dem: Dem,
+    engine: Engine,
+    frames: u64,
+    steps: u64,
+    first: CrackCounts,
+    second: CrackCounts,
+    last_seq: Option<u64>,
+    last_time_s: f64,
+    last_snapshot_seq: Option<u64>,
+}
+
+/// Replay `input` against `material` (an `Err` item ends the input; its
+/// text becomes the run's status), writing to `sink`; returns the summary
+/// that was written last. Never panics on bad input: errors end the run
+/// with a status naming them.
+pub fn replay(
+    input: impl Iterator<Item = Result<Message, String>>,
+    material: &MaterialSource,
+    sink: &mut dyn MessageSink,
+    threads: usize,
+) -> RunSummary {
+    let t0 = Instant::now();
+    let mut run: Option<Running> = None;
+    let mut status: Option<String> = None;
+    let mut header_seen = false;
+    for item in input {
+        let msg = match item {
+            Ok(m) => m,
+            Err(e) => {
+                status = Some(e);
+                break;
+            }
+        };
+        let result: Result<(), DemError> = match msg {
+            Message::Header(h) => {
+                if header_seen {
+                    Err(DemError::Recording("a second header in one recording".into()))
+                } else {
+                    header_seen = true;
+                    sink.write(&Message::Header(h.clone()))
+                        .map_err(DemError::from)
+                        .and_then(|()| start(&h, material, threads))
+                        .map(|r| run = Some(r))
+                }
+            }
+            Message::Forces(f) => match run.as_mut() {
+                Some(r) => r.frame(&f, sink),
+                None => Err(DemError::Recording(format!(
+                    "force frame {} before the recording header",
+                    f.seq
+                ))),
+            },
+            m @ (Message::Stats(_) | Message::DryingEnd(_)) => {
+                sink.write(&m).map_err(DemError::from)
+            }
+            // Mechanics records in the input (a re-fed output) are not ours to repeat.
+            _ => Ok(()),
+        };
+        if let Err(e) = result {
+            status = Some(e.to_string());
+            break;
+        }
+    }
+    if status.is_none() && !header_seen {
+        status = Some("the recording has no header".into());
+    }
+    let mut status = status.unwrap_or_else(|| COMPLETE.to_string());
+    if let Some(r) = run.as_mut() {
+        if r.dem.material.snapshot_last && r.last_seq.is_some() && r.last_snapshot_seq != r.last_seq
+        {
+            if let Err(e) = r.snapshot(sink) {
+                status = format!("{status}; output error: {e}");
+            }
+        }
+    }
+    let summary = summary(run.as_ref(), material, &status, t0);
+    if let Err(e) = sink.write(&Message::Summary(summary.clone())) {
+        eprintln!("{}: cannot write the run summary: {e}", material.name);
+    }
+    if let Err(e) = sink.finish() {
+        eprintln!("{}: cannot finalise the output: {e}", material.name);
+    }
+    summary
+}
+
+fn start(h: &RecordingHeader, src: &MaterialSource, threads: usize) -> Result<Running, DemError> {
+    let lattice = lattice_from_header(h)?;
+    let material = src.resolve(h.particle_radius_m, h.force_scale_n)?;
+    let engine = Engine::for_material(&material);
+    let dem = Dem::new(lattice, material, threads)?;
+    Ok(Running {
+        dem,
+        engine,
+        frames: 0,
+        steps: 0,
+        first: CrackCounts::default(),
+        second: CrackCounts::default(),
+        last_seq: None,
+        last_time_s: 0.0,
+        last_snapshot_seq: None,
+    })
+}
+
+impl Running {
+    fn frame(&mut self, f: &ForceFrame, sink: &mut dyn MessageSink) -> Result<(), DemError> {
+        if let Some(last) = self.last_seq {
+            if f.seq != last + 1 {
+                return Err(DemError::BadFrame {
+                    frame: f.seq,
+                    reason: format!("follows frame {last}: frames are missing or out of order"),
+                });
+            }
+        }
+        if !(f.time_s.is_finite() && f.saturation.is_finite()) {
+            return Err(DemError::BadFrame {
+                frame: f.seq,
+                reason: format!(
+                    "time {} s / saturation {} is not finite",
+                    f.time_s, f.saturation
+                ),
+            });
+        }
+        apply(f, &mut self.dem.particles.external_force_n)?;
+        self.dem.external_forces_changed();
+        let lattice = self.dem.lattice.clone();
+        let radius = lattice.radius_m;
+        let (first, second) = (&mut self.first, &mut self.second);
+        let mut write_error = None;
+        let mut on_break = |id: u32, b: &BreakEvent, step: u64| {
+            let (d, p) = (b.dir as usize, b.slot as usize);
+            let c = lattice.position_m(p);
+            let mut pos = c;
+            pos[d] += radius;
+            for (x, m) in pos.iter_mut().zip(b.mean_displacement_m) {
+                *x += m;
+            }
+            match f.period {
+                DryingPeriod::First => first.add(b.kind),
+                DryingPeriod::Second => second.add(b.kind),
+            }
+            let rec = BondBreak {
+                bond: id,
+                particles: lattice.bond_particles(d, p),
+                kind: b.kind,
+                frame_seq: f.seq,
+                time_s: f.time_s,
+                saturation: f.saturation,
+                period: f.period,
+                step_in_frame: step,
+                position_m: pos,
+                normal_stress_pa: b.normal_stress_pa,
+                shear_stress_pa: b.shear_stress_pa,
+            };
+            if write_error.is_none() {
+                if let Err(e) = sink.write(&Message::BondBreak(rec)) {
+                    write_error = Some(e);
+                }
+            }
+        };
+        let out = self.engine.relax(&mut self.dem, &mut on_break);
+        if let Some(e) = write_error {
+            return Err(e.into());
+        }
+        self.frames += 1;
+        self.steps += out.steps;
+        self.last_seq = Some(f.seq);
+        self.last_time_s = f.time_s;
+        sink.write(&Message::Equilibrium(EquilibriumReport {
+            frame_seq: f.seq,
+            time_s: f.time_s,
+            saturation: f.saturation,
+            steps: out.steps,
+            unbalanced_ratio: out.unbalanced_ratio,
+            converged: out.converged,
+            kinetic_energy_j: out.kinetic_energy_j,
+            max_displacement_m: out.max_displacement_m,
+            bonds_broken: out.bonds_broken,
+        }))?;
+        let normal = self.first.normal + self.second.normal;
+        let shear = self.first.shear + self.second.shear;
+        sink.write(&Message::CrackCounts(FrameCrackCounts {
+            frame_seq: f.seq,
+            time_s: f.time_s,
+            saturation: f.saturation,
+            normal,
+            shear,
+            total: normal + shear,
+        }))?;
+        let every = self.dem.material.snapshot_every_frames;
+        if every > 0 && f.seq % every == 0 {
+            self.snapshot(sink)?;
+        }
+        Ok(())
+    }
+
+    fn snapshot(&mut self, sink: &mut dyn MessageSink) -> Result<(), DemError> {
+        let t = Instant::now();
+        let snap = snapshot_of(&self.dem, self.last_seq.unwrap_or(0), self.last_time_s);
+        sink.write(&Message::ContactForces(snap))?;
+        self.last_snapshot_seq = self.last_seq;
+        let c = &mut self.dem.effects.snapshots;
+        c.work += 1;
+        c.time_s += t.elapsed().as_secs_f64();
+        Ok(())
+    }
+}
+
+/// Bond forces (by bond id) and particle displacements of the current state.
+pub fn snapshot_of(dem: &Dem, frame_seq: u64, time_s: f64) -> ContactForceSnapshot {
+    let l = &dem.lattice;
+    let nb = l.bond_count();
+    let mut normal = Vec::with_capacity(nb);
+    let mut shear = Vec::with_capacity(nb);
+    let mut broken = Vec::with_capacity(nb);
+    let bonded = !matches!(dem.material.bond, BondModel::None);
+    for id in 0..nb as u32 {
+        let (d, p) = l.bond_slot(id).expect("dense bond ids");
+        let (f_n, f_s) = dem.bond_force_components(d, p);
+        normal.push(f_n);
+        shear.push(f_s);
+        broken.push(bonded && !dem.bonds.dirs[d].intact[p]);
+    }
+    ContactForceSnapshot {
+        frame_seq,
+        time_s,
+        normal_force_n: normal,
+        shear_force_n: shear,
+        broken,
+        displacement_m: dem.particles.displacement_m.clone(),
+    }
+}
+
+fn summary(run: Option<&Running>, src: &MaterialSource, status: &str, t0: Instant) -> RunSummary {
+    match run {
+        Some(r) => {
+            let bonds = r.dem.lattice.bond_count() as u64;
+            let normal = r.first.normal + r.second.normal;
+            let shear = r.first.shear + r.second.shear;
+            RunSummary {
+                material: r.dem.material.name.clone(),
+                bonds_total: bonds,
+                cracks_normal: normal,
+                cracks_shear: shear,
+                first_period: r.first,
+                second_period: r.second,
+                broken_fraction: if bonds > 0 {
+                    (normal + shear) as f64 / bonds as f64
+                } else {
+                    0.0
+                },
+                frames: r.frames,
+                dem_steps_total: r.steps,
+                time_step_s: r.dem.time_step_s(),
+                mass_scaling: r.dem.material.mass_scaling,
+                wall_time_s: t0.elapsed().as_secs_f64(),
+                effects: r.dem.effects.to_protocol(),
+                status: status.to_string(),
+            }
+        }
+        None => RunSummary {
+            material: src.name.clone(),
+            bonds_total: 0,
+            cracks_normal: 0,
+            cracks_shear: 0,
+            first_period: CrackCounts::default(),
+            second_period: CrackCounts::default(),
+            broken_fraction: 0.0,
+            frames: 0,
+            dem_steps_total: 0,
+            time_step_s: 0.0,
+            mass_scaling: 1.0,
+            wall_time_s: t0.elapsed().as_secs_f64(),
+            effects: Vec::new(),
+            status: status.to_string(),
+        },
+    }
+}

@@ -1,0 +1,54 @@
+//! Liquid regimes: how the evaporation at the menisci is taken out of the
+//! liquid. One module per regime, chosen by `liquid.regime`; the event loop
+//! in [`crate::run`] knows only this trait.
+//!
+//! A regime turns the current meniscus fluxes ([`Phase::throat_flux_kg_s`])
+//! into per-throat rates of liquid loss. The loop advances time to the
+//! first throat that empties (or, for a negative rate, refills), applies
+//! every rate for that step and reports the topology change back. A
+//! viscous regime (Eq. 2) fits the same shape: its `rates` solves the
+//! liquid pressure field and iterates the meniscus states.
+
+mod immobile;
+mod nonviscous;
+
+pub use immobile::Immobile;
+pub use nonviscous::Nonviscous;
+
+use protocol::EffectCounter;
+
+use crate::network::Network;
+use crate::phase::{Emptied, Phase};
+use crate::scene::RegimeKind;
+
+pub trait Regime {
+    fn name(&self) -> &'static str;
+
+    /// Rates of liquid loss [kg/s] per throat (negative = refilling) for the
+    /// current state. The phase fluxes are up to date.
+    fn rates(&mut self, net: &Network, phase: &Phase, out: &mut Vec<(u32, f64)>);
+
+    /// Throat `t` emptied; `phase` is already updated, `changed` holds the
+    /// nodes that changed state in this emptying.
+    fn on_emptied(&mut self, net: &Network, phase: &Phase, t: usize, changed: &Emptied);
+
+    /// Throat `t` filled up completely (only regimes with negative rates).
+    fn on_refilled(&mut self, _net: &Network, _phase: &Phase, _t: usize) {}
+
+    /// Liquid clusters, if the regime labels them (0 otherwise).
+    fn cluster_count(&self) -> u32;
+
+    /// Work counters of the effects this regime owns or leaves out.
+    fn effects(&self) -> Vec<EffectCounter>;
+}
+
+/// Builds the regime a scene names, on the saturated network.
+pub fn build(kind: RegimeKind, net: &Network, phase: &Phase) -> Box<dyn Regime> {
+    match kind {
+        RegimeKind::Nonviscous => Box::new(Nonviscous::new(net, phase)),
+        RegimeKind::Immobile => Box::new(Immobile),
+    }
+}
+
+/// Name of the cluster-labelling effect in `DryingEnd.effects`.
+pub const CLUSTER_LABELLING: &str = "cluster_labelling";

@@ -1,0 +1,621 @@
+//! The drying scene: everything a run needs, read from TOML with unknown
+//! keys refused, overridable key by key from the command line, and checked
+//! in full before any work starts.
+//!
+//! The complete commented default lives in `default-scene.toml` next to
+//! `Cargo.toml`; a test keeps it equal to [`Scene::default`].
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::Error;
+
+/// The checked-in default scene, printed by `--print-default-scene`.
+pub const DEFAULT_SCENE_TOML: &str = include_str!("../default-scene.toml");
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scene {
+    pub lattice: Lattice,
+    pub network: Network,
+    pub boundary_layer: BoundaryLayer,
+    pub air: Air,
+    pub water: Water,
+    pub liquid: Liquid,
+    pub vapour: Vapour,
+    pub forces: Forces,
+    pub frames: Frames,
+    pub output: Output,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Lattice {
+    /// Particles along x, y, z (z up; the top face evaporates).
+    pub particles: [u32; 3],
+    /// Particle radius R [m]; lattice spacing = throat length L = 2R.
+    pub particle_radius_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Network {
+    pub seed: u64,
+    pub throat_radius_mean_m: f64,
+    pub throat_radius_std_m: f64,
+    /// Draws outside mean ± this many standard deviations are redrawn.
+    pub throat_radius_truncation_sigmas: f64,
+    /// One radius [m] per line in throat order, replacing the random draw.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub radii_file: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BoundaryLayer {
+    /// Distance b [m] from the outer ends of the surface throats to the
+    /// plane held at the far-field vapour pressure.
+    pub thickness_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Air {
+    pub gas_pressure_pa: f64,
+    pub temperature_k: f64,
+    /// Far-field relative humidity p_v,∞ / p_v*, in [0, 1).
+    pub relative_humidity: f64,
+    /// Far-field vapour pressure [Pa]; if set, `relative_humidity` must be 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub far_field_vapour_pressure_pa: Option<f64>,
+    /// Binary diffusivity δ of water vapour in air [m²/s].
+    pub vapour_diffusivity_m2_s: f64,
+    pub vapour_molar_mass_kg_mol: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Water {
+    /// Saturation vapour pressure p_v* at the scene temperature [Pa].
+    pub saturation_vapour_pressure_pa: f64,
+    pub density_kg_m3: f64,
+    pub surface_tension_n_m: f64,
+    /// Used by the viscous regime only; validated for every scene.
+    pub kinematic_viscosity_m2_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RegimeKind {
+    /// Capillary pumping: each cluster drains from its widest gas-touching throat.
+    Nonviscous,
+    /// No liquid flow: each meniscus throat drains by its own interface flux.
+    Immobile,
+}
+
+impl RegimeKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            RegimeKind::Nonviscous => "nonviscous",
+            RegimeKind::Immobile => "immobile",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Liquid {
+    pub regime: RegimeKind,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverKind {
+    /// Sparse Cholesky (faer), bordered between refactorisations.
+    Cholesky,
+    /// Jacobi-preconditioned conjugate gradients warm-started from the last field.
+    Cg,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Vapour {
+    pub solver: SolverKind,
+    /// Cholesky: nodes added to the gas domain by bordering before the
+    /// factor is rebuilt; 0 = refactorise at every solve.
+    pub refactor_after_nodes: u32,
+    /// CG: stop at ‖r‖ ≤ tolerance · ‖b‖.
+    pub cg_tolerance: f64,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Forces {
+    /// f of Eq. 11 [N]; absent = (2σ/r̄)·L².
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scale_n: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FramePolicyKind {
+    EveryEvent,
+    DeltaSaturation,
+    ForceChange,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Frames {
+    pub policy: FramePolicyKind,
+    /// `delta_saturation`: emit once saturation fell by this much since the last frame.
+    pub delta_saturation: f64,
+    /// `force_change`: emit once some particle force moved by more than this [N].
+    pub force_change_n: f64,
+    /// A full keyframe at frame 0 and every this many frames.
+    pub keyframe_interval: u32,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Output {
+    /// Write `/pnm/forces`; false = no force is ever computed.
+    pub forces: bool,
+    /// Write `/pnm/stats` (the drying curve).
+    pub stats: bool,
+}
+
+impl Default for Lattice {
+    fn default() -> Self {
+        Self {
+            particles: [5, 5, 10],
+            particle_radius_m: 250e-9,
+        }
+    }
+}
+
+impl Default for Network {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            throat_radius_mean_m: 103e-9,
+            throat_radius_std_m: 1e-9,
+            throat_radius_truncation_sigmas: 3.0,
+            radii_file: None,
+        }
+    }
+}
+
+impl Default for BoundaryLayer {
+    fn default() -> Self {
+        Self { thickness_m: 5e-6 }
+    }
+}
+
+impl Default for Air {
+    fn default() -> Self {
+        Self {
+            gas_pressure_pa: 101_325.0,
+            temperature_k: 293.15,
+            relative_humidity: 0.0,
+            far_field_vapour_pressure_pa: None,
+            vapour_diffusivity_m2_s: 2.55e-5,
+            vapour_molar_mass_kg_mol: 0.018_015,
+        }
+    }
+}
+
+impl Default for Water {
+    fn default() -> Self {
+        Self {
+            saturation_vapour_pressure_pa: 2339.0,
+            density_kg_m3: 998.2,
+            surface_tension_n_m: 0.072_75,
+            kinematic_viscosity_m2_s: 1.004e-6,
+        }
+    }
+}
+
+impl Default for Liquid {
+    fn default() -> Self {
+        Self {
+            regime: RegimeKind::Nonviscous,
+        }
+    }
+}
+
+impl Default for Vapour {
+    fn default() -> Self {
+        Self {
+            solver: SolverKind::Cholesky,
+            refactor_after_nodes: 64,
+            cg_tolerance: 1e-12,
+        }
+    }
+}
+
+impl Default for Frames {
+    fn default() -> Self {
+        Self {
+            policy: FramePolicyKind::DeltaSaturation,
+            delta_saturation: 0.01,
+            force_change_n: 1e-8,
+            keyframe_interval: 50,
+        }
+    }
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Self {
+            forces: true,
+            stats: true,
+        }
+    }
+}
+
+/// Universal gas constant [J/(mol·K)].
+pub const GAS_CONSTANT_J_MOL_K: f64 = 8.314_462_618;
+
+impl Default for Scene {
+    fn default() -> Self {
+        Self {
+            lattice: Lattice::default(),
+            network: Network::default(),
+            boundary_layer: BoundaryLayer::default(),
+            air: Air::default(),
+            water: Water::default(),
+            liquid: Liquid::default(),
+            vapour: Vapour::default(),
+            forces: Forces::default(),
+            frames: Frames::default(),
+            output: Output::default(),
+        }
+    }
+}
+
+impl Scene {
+    /// Throat length = lattice spacing L = 2R [m].
+    pub fn pore_length_m(&self) -> f64 {
+        2.0 * self.lattice.particle_radius_m
+    }
+
+    pub fn far_field_vapour_pressure_pa(&self) -> f64 {
+        self.air.far_field_vapour_pressure_pa.unwrap_or(
+            self.air.relative_humidity * self.water.saturation_vapour_pressure_pa,
+        )
+    }
+
+    /// Default force scale: the capillary pressure 2σ/r̄ of a mean throat
+    /// acting on one lattice face of area L². With the paper's water and
+    /// r̄ = 103 nm, L = 500 nm this is 0.353 µN, the net particle force the
+    /// paper quotes.
+    pub fn default_force_scale_n(&self, mean_radius_m: f64) -> f64 {
+        let l = self.pore_length_m();
+        2.0 * self.water.surface_tension_n_m / mean_radius_m * l * l
+    }
+
+    /// The effective scene as TOML (what the header records).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# scene not serialisable: {e}\n"))
+    }
+
+    /// Parses scene TOML; `origin` names the source in error messages.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, Error> {
+        toml::from_str(text).map_err(|e| Error::Scene {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })
+    }
+
+    /// Reads a scene file (or the default when `path` is `None`), applies
+    /// `key=value` overrides, resolves a relative `network.radii_file`
+    /// against the scene file's directory, and validates the result.
+    pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<Self, Error> {
+        let (text, origin) = match path {
+            Some(p) => (
+                std::fs::read_to_string(p).map_err(|source| Error::Io {
+                    path: p.display().to_string(),
+                    source,
+                })?,
+                p.display().to_string(),
+            ),
+            None => (DEFAULT_SCENE_TOML.to_string(), "<default scene>".to_string()),
+        };
+        let mut table: toml::Table = toml::from_str(&text).map_err(|e| Error::Scene {
+            origin: origin.clone(),
+            message: e.to_string(),
+        })?;
+        // The file itself must be a valid scene before overrides touch it, so
+        // an error names the file and line rather than the merged result.
+        Self::from_toml_str(&text, &origin)?;
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        let mut scene: Scene = if overrides.is_empty() {
+            Self::from_toml_str(&text, &origin)?
+        } else {
+            let merged = toml::to_string(&table).map_err(|e| Error::Scene {
+                origin: "--set".into(),
+                message: e.to_string(),
+            })?;
+            toml::from_str(&merged).map_err(|e| Error::Scene {
+                origin: format!("{origin} after --set {}", overrides.join(" --set ")),
+                message: e.to_string(),
+            })?
+        };
+        if let (Some(file), Some(p)) = (scene.network.radii_file.as_mut(), path) {
+            let fp = Path::new(file.as_str());
+            if fp.is_relative()
+                && let Some(dir) = p.parent()
+            {
+                *file = dir.join(fp).display().to_string();
+            }
+        }
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// Every dotted key a scene may contain (optional ones included).
+    pub fn known_keys() -> Vec<String> {
+        let mut full = Scene::default();
+        full.network.radii_file = Some(String::new());
+        full.air.far_field_vapour_pressure_pa = Some(0.0);
+        full.forces.scale_n = Some(1.0);
+        let table: toml::Table = toml::from_str(&full.to_toml()).unwrap_or_default();
+        let mut keys = Vec::new();
+        flatten_keys(&table, "", &mut keys);
+        keys.sort();
+        keys
+    }
+
+    /// Refuses every value outside its physical or numerical range, naming
+    /// the key and the allowed range. Runs before any work.
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |key: &str, value: String, allowed: String| {
+            Err(Error::InvalidValue {
+                key: key.to_string(),
+                value,
+                allowed,
+            })
+        };
+        for (axis, &p) in self.lattice.particles.iter().enumerate() {
+            if !(2..=4096).contains(&p) {
+                return bad(
+                    &format!("lattice.particles[{axis}]"),
+                    p.to_string(),
+                    "an integer in 2..=4096 (at least one pore cell per axis)".into(),
+                );
+            }
+        }
+        let [px, py, pz] = self.lattice.particles.map(u64::from);
+        if px * py * pz > 50_000_000 {
+            return bad(
+                "lattice.particles",
+                format!("{:?}", self.lattice.particles),
+                "at most 5·10⁷ particles in total".into(),
+            );
+        }
+        positive(
+            "lattice.particle_radius_m",
+            self.lattice.particle_radius_m,
+        )?;
+        let r_max = self.lattice.particle_radius_m;
+        let mean = self.network.throat_radius_mean_m;
+        let std = self.network.throat_radius_std_m;
+        let k = self.network.throat_radius_truncation_sigmas;
+        if self.network.radii_file.is_none() {
+            positive("network.throat_radius_mean_m", mean)?;
+            if !(std >= 0.0 && std.is_finite()) {
+                return bad(
+                    "network.throat_radius_std_m",
+                    std.to_string(),
+                    "a finite value ≥ 0".into(),
+                );
+            }
+            if !(k >= 0.1 && k.is_finite()) {
+                return bad(
+                    "network.throat_radius_truncation_sigmas",
+                    k.to_string(),
+                    "a finite value ≥ 0.1".into(),
+                );
+            }
+            if !(mean - k * std > 0.0) {
+                return bad(
+                    "network.throat_radius_std_m",
+                    std.to_string(),
+                    format!(
+                        "0 ≤ std < mean/{k} = {:e} m, so that the smallest radius kept, mean − {k}·std, is positive",
+                        mean / k
+                    ),
+                );
+            }
+            if !(mean + k * std <= r_max) {
+                return bad(
+                    "network.throat_radius_mean_m",
+                    mean.to_string(),
+                    format!(
+                        "mean + {k}·std ≤ R = {r_max:e} m (a throat cannot be wider than the lattice face it passes through)"
+                    ),
+                );
+            }
+        }
+        positive("boundary_layer.thickness_m", self.boundary_layer.thickness_m)?;
+        let l = self.pore_length_m();
+        if self.boundary_layer.thickness_m / l > 10_000.0 {
+            return bad(
+                "boundary_layer.thickness_m",
+                self.boundary_layer.thickness_m.to_string(),
+                format!("at most 10⁴ lattice spacings ({:e} m)", 1e4 * l),
+            );
+        }
+        positive("air.gas_pressure_pa", self.air.gas_pressure_pa)?;
+        positive("air.temperature_k", self.air.temperature_k)?;
+        positive("air.vapour_diffusivity_m2_s", self.air.vapour_diffusivity_m2_s)?;
+        positive("air.vapour_molar_mass_kg_mol", self.air.vapour_molar_mass_kg_mol)?;
+        positive("water.density_kg_m3", self.water.density_kg_m3)?;
+        positive("water.surface_tension_n_m", self.water.surface_tension_n_m)?;
+        positive(
+            "water.kinematic_viscosity_m2_s",
+            self.water.kinematic_viscosity_m2_s,
+        )?;
+        let p_sat = self.water.saturation_vapour_pressure_pa;
+        let p_g = self.air.gas_pressure_pa;
+        positive("water.saturation_vapour_pressure_pa", p_sat)?;
+        if !(p_sat < p_g) {
+            return bad(
+                "water.saturation_vapour_pressure_pa",
+                p_sat.to_string(),
+                format!("0 < p_v* < air.gas_pressure_pa = {p_g} Pa (at p_v* ≥ p_g the water boils)"),
+            );
+        }
+        let rh = self.air.relative_humidity;
+        if !(rh >= 0.0 && rh.is_finite()) {
+            return bad(
+                "air.relative_humidity",
+                rh.to_string(),
+                "0 ≤ RH < 1".into(),
+            );
+        }
+        if let Some(pv) = self.air.far_field_vapour_pressure_pa {
+            if rh != 0.0 {
+                return bad(
+                    "air.far_field_vapour_pressure_pa",
+                    pv.to_string(),
+                    "unset, when air.relative_humidity is set (give one of the two)".into(),
+                );
+            }
+            if !(pv >= 0.0 && pv.is_finite()) {
+                return bad(
+                    "air.far_field_vapour_pressure_pa",
+                    pv.to_string(),
+                    format!("0 ≤ p_v,∞ < p_v* = {p_sat} Pa"),
+                );
+            }
+            if pv >= p_sat {
+                return Err(Error::NoDrying {
+                    key: "air.far_field_vapour_pressure_pa".into(),
+                    far_field_pa: pv,
+                    saturation_pa: p_sat,
+                });
+            }
+        } else if rh >= 1.0 {
+            return Err(Error::NoDrying {
+                key: "air.relative_humidity".into(),
+                far_field_pa: rh * p_sat,
+                saturation_pa: p_sat,
+            });
+        }
+        if !(self.vapour.cg_tolerance > 0.0 && self.vapour.cg_tolerance <= 1e-3) {
+            return bad(
+                "vapour.cg_tolerance",
+                self.vapour.cg_tolerance.to_string(),
+                "0 < tolerance ≤ 1e-3".into(),
+            );
+        }
+        if self.vapour.refactor_after_nodes > 4096 {
+            return bad(
+                "vapour.refactor_after_nodes",
+                self.vapour.refactor_after_nodes.to_string(),
+                "0..=4096".into(),
+            );
+        }
+        if let Some(f) = self.forces.scale_n {
+            positive("forces.scale_n", f)?;
+        }
+        let d = self.frames.delta_saturation;
+        if !(d > 0.0 && d <= 1.0) {
+            return bad(
+                "frames.delta_saturation",
+                d.to_string(),
+                "0 < ΔS ≤ 1".into(),
+            );
+        }
+        positive("frames.force_change_n", self.frames.force_change_n)?;
+        if self.frames.keyframe_interval == 0 {
+            return bad(
+                "frames.keyframe_interval",
+                "0".into(),
+                "an integer ≥ 1".into(),
+            );
+        }
+        if self.frames.policy == FramePolicyKind::ForceChange && !self.output.forces {
+            return bad(
+                "frames.policy",
+                "\"force_change\"".into(),
+                "\"every_event\" or \"delta_saturation\" when output.forces = false (no force is computed)".into(),
+            );
+        }
+        Ok(())
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<(), Error> {
+    if v > 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::InvalidValue {
+            key: key.to_string(),
+            value: v.to_string(),
+            allowed: "a finite value > 0".into(),
+        })
+    }
+}
+
+fn flatten_keys(table: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+    for (k, v) in table {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(t) => flatten_keys(t, &key, out),
+            _ => out.push(key),
+        }
+    }
+}
+
+/// Applies one `dotted.key=value` override. The value is read as a TOML
+/// value (`3`, `2.5e-7`, `[5,5,10]`, `"immobile"`) and, failing that, as a
+/// bare string (`immobile`). Only keys a scene knows are accepted.
+pub fn apply_override(table: &mut toml::Table, spec: &str) -> Result<(), Error> {
+    let Some((key, raw)) = spec.split_once('=') else {
+        return Err(Error::Override {
+            spec: spec.to_string(),
+            message: "expected dotted.key=value".into(),
+        });
+    };
+    let key = key.trim();
+    let raw = raw.trim();
+    let known = Scene::known_keys();
+    if !known.iter().any(|k| k == key) {
+        return Err(Error::UnknownKey {
+            key: key.to_string(),
+            known: known.join(", "),
+        });
+    }
+    let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut cur = table;
+    for (i, part) in parts[..parts.len() - 1].iter().enumerate() {
+        let entry = cur
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = match entry {
+            toml::Value::Table(t) => t,
+            _ => {
+                return Err(Error::Override {
+                    spec: spec.to_string(),
+                    message: format!("{} is not a table", parts[..=i].join(".")),
+                });
+            }
+        };
+    }
+    cur.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}

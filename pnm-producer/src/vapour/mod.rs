@@ -1,0 +1,225 @@
+//! Quasi-steady vapour diffusion in the gas domain (Eq. 1).
+//!
+//! With Φ = ln(p_g − p_v) Eq. 1 is linear: Σ_j g_ij (Φ_i − Φ_j) = 0. We
+//! solve for u = Φ − Φ*, so every meniscus (at p_v*) is a homogeneous
+//! boundary (u = 0) and the only source is the far field, u∞ = Φ∞ − Φ*.
+//!
+//! The unknowns are the dry nodes. Three facts keep the work small:
+//! - A dry node's links are all gas (a liquid node has no empty throat, so
+//!   it never neighbours a dry one), so the system on any dry set U is the
+//!   principal submatrix K[U,U] of one fixed matrix K, and the right-hand
+//!   side never changes: the system only ever *grows*.
+//! - A dry pocket that reaches the far field only through menisci has
+//!   u ≡ 0 exactly (all its boundary values are 0): it is not solved until
+//!   a newly dry node joins it to the boundary-layer component (tracked by
+//!   a union–find, since dry nodes never rewet).
+//! - A re-solve is owed only when the solved set grows; an emptying whose
+//!   end nodes still touch liquid leaves the field unchanged.
+
+mod cg;
+mod cholesky;
+
+use std::time::Instant;
+
+use crate::error::Error;
+use crate::network::Network;
+use crate::phase::{NodeState, Phase};
+use crate::scene::{Scene, SolverKind};
+
+pub use cg::CgSolver;
+pub use cholesky::CholeskySolver;
+
+/// A linear solver for K[U,U] u = b[U] on a growing set U.
+pub trait GrowingSolver {
+    /// Adds `new` to the unknowns (they were at u = 0) and updates `u` on
+    /// every unknown. `active` already includes `new`.
+    fn grow(&mut self, net: &Network, active: &[bool], new: &[u32], u: &mut [f64])
+    -> Result<(), Error>;
+    /// Numeric factorisations (Cholesky) so far.
+    fn factorisations(&self) -> u64 {
+        0
+    }
+    /// Iterations (CG) so far.
+    fn iterations(&self) -> u64 {
+        0
+    }
+}
+
+/// The vapour field and the bookkeeping of which dry nodes are solved.
+pub struct VapourField {
+    /// Φ − Φ* at every node; 0 off the solved set.
+    pub u: Vec<f64>,
+    /// Φ∞ − Φ* = ln((p_g − p_v,∞)/(p_g − p_v*)) > 0.
+    pub u_far: f64,
+    /// Solved unknowns: dry and connected to the far field through dry nodes.
+    pub active: Vec<bool>,
+    active_count: usize,
+    dry: Vec<bool>,
+    parent: Vec<u32>,
+    size: Vec<u32>,
+    /// Per union–find root: reaches the far field.
+    reaches_far: Vec<bool>,
+    /// Per root of a pocket (not reaching the far field): its nodes.
+    members: Vec<Vec<u32>>,
+    solver: Box<dyn GrowingSolver>,
+    pub solves: u64,
+    pub solve_time_s: f64,
+    scratch: Vec<u32>,
+}
+
+impl VapourField {
+    /// Initial field: the boundary layer above a fully wet surface.
+    pub fn new(net: &Network, scene: &Scene, phase: &Phase) -> Result<Self, Error> {
+        let p_g = scene.air.gas_pressure_pa;
+        let u_far = ((p_g - scene.far_field_vapour_pressure_pa())
+            / (p_g - scene.water.saturation_vapour_pressure_pa))
+            .ln();
+        let solver: Box<dyn GrowingSolver> = match scene.vapour.solver {
+            SolverKind::Cholesky => Box::new(CholeskySolver::new(
+                net,
+                u_far,
+                scene.vapour.refactor_after_nodes as usize,
+            )?),
+            SolverKind::Cg => Box::new(CgSolver::new(net, u_far, scene.vapour.cg_tolerance)),
+        };
+        let n = net.node_count;
+        let mut field = Self {
+            u: vec![0.0; n],
+            u_far,
+            active: vec![false; n],
+            active_count: 0,
+            dry: vec![false; n],
+            parent: (0..n as u32).collect(),
+            size: vec![1; n],
+            reaches_far: net.far_conductance.iter().map(|&g| g > 0.0).collect(),
+            members: vec![Vec::new(); n],
+            solver,
+            solves: 0,
+            solve_time_s: 0.0,
+            scratch: Vec::new(),
+        };
+        let initially_dry: Vec<u32> = (0..n as u32)
+            .filter(|&k| phase.state[k as usize] == NodeState::Dry)
+            .collect();
+        field.mark_dry(net, &initially_dry)?;
+        Ok(field)
+    }
+
+    fn find(&mut self, mut x: u32) -> u32 {
+        while self.parent[x as usize] != x {
+            let p = self.parent[x as usize];
+            self.parent[x as usize] = self.parent[p as usize];
+            x = p;
+        }
+        x
+    }
+
+    /// Joins two dry sets; a pocket joining the far-field component has its
+    /// members appended to `activate`.
+    fn union(&mut self, a: u32, b: u32, activate: &mut Vec<u32>) {
+        let (mut ra, mut rb) = (self.find(a), self.find(b));
+        if ra == rb {
+            return;
+        }
+        if self.size[ra as usize] < self.size[rb as usize] {
+            std::mem::swap(&mut ra, &mut rb);
+        }
+        // rb is merged into ra.
+        let (fa, fb) = (self.reaches_far[ra as usize], self.reaches_far[rb as usize]);
+        let mb = std::mem::take(&mut self.members[rb as usize]);
+        match (fa, fb) {
+            (true, true) => {}
+            (true, false) => activate.extend(mb),
+            (false, true) => activate.append(&mut self.members[ra as usize]),
+            (false, false) => self.members[ra as usize].extend(mb),
+        }
+        self.parent[rb as usize] = ra;
+        self.size[ra as usize] += self.size[rb as usize];
+        self.reaches_far[ra as usize] = fa || fb;
+    }
+
+    /// Registers newly dry nodes; re-solves if the solved set grew.
+    /// Returns whether a solve ran.
+    pub fn mark_dry(&mut self, net: &Network, nodes: &[u32]) -> Result<bool, Error> {
+        let mut activate = std::mem::take(&mut self.scratch);
+        activate.clear();
+        for &v in nodes {
+            debug_assert!(!self.dry[v as usize]);
+            self.dry[v as usize] = true;
+            if self.reaches_far[v as usize] {
+                activate.push(v);
+            } else {
+                self.members[v as usize].push(v);
+            }
+            for k in net.neighbours(v as usize) {
+                let w = net.adj_node[k];
+                if self.dry[w as usize] {
+                    self.union(v, w, &mut activate);
+                }
+            }
+        }
+        let solved = !activate.is_empty();
+        if solved {
+            // Activation order is the order of discovery; sorting makes the
+            // bordering order independent of union–find internals.
+            activate.sort_unstable();
+            for &v in &activate {
+                self.active[v as usize] = true;
+            }
+            self.active_count += activate.len();
+            let t0 = Instant::now();
+            self.solver.grow(net, &self.active, &activate, &mut self.u)?;
+            self.solve_time_s += t0.elapsed().as_secs_f64();
+            self.solves += 1;
+        }
+        self.scratch = activate;
+        Ok(solved)
+    }
+
+    pub fn active_count(&self) -> usize {
+        self.active_count
+    }
+
+    pub fn factorisations(&self) -> u64 {
+        self.solver.factorisations()
+    }
+
+    pub fn iterations(&self) -> u64 {
+        self.solver.iterations()
+    }
+
+    /// Residual of Eq. 1 at every solved node: (K u − b)_i and the sum of
+    /// the magnitudes of the terms (the scale round-off is relative to).
+    pub fn residuals(&self, net: &Network) -> Vec<(usize, f64, f64)> {
+        (0..net.node_count)
+            .filter(|&i| self.active[i])
+            .map(|i| {
+                let mut r = net.far_conductance[i] * (self.u_far - self.u[i]);
+                let mut scale = (net.far_conductance[i] * (self.u_far - self.u[i])).abs();
+                for k in net.neighbours(i) {
+                    let j = net.adj_node[k] as usize;
+                    let term = net.adj_conductance[k] * (self.u[j] - self.u[i]);
+                    r += term;
+                    scale += term.abs();
+                }
+                (i, r, scale)
+            })
+            .collect()
+    }
+
+    /// Vapour mass flow into the far field [kg/s].
+    pub fn far_field_flux(&self, net: &Network) -> f64 {
+        (0..net.node_count)
+            .filter(|&i| net.far_conductance[i] > 0.0)
+            .map(|i| net.far_conductance[i] * (self.u_far - self.u[i]))
+            .sum()
+    }
+}
+
+/// The diagonal of K at node i: every link is gas once i is dry.
+pub(crate) fn diagonal(net: &Network, i: usize) -> f64 {
+    net.far_conductance[i]
+        + net.neighbours(i)
+            .map(|k| net.adj_conductance[k])
+            .sum::<f64>()
+}

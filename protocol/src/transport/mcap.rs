@@ -1,0 +1,474 @@
+//! MCAP transport: a file (chunked, zstd, summary and indexes, so readers
+//! can seek) or a stream on a non-seekable pipe (each message closed into
+//! its own uncompressed chunk and flushed, so the reader downstream sees it
+//! at once).
+//!
+//! Both write the same records; a captured stream is itself a valid MCAP
+//! file with a summary. Every channel carries the schema record of
+//! [`crate::schema`] and the metadata `protocol_version = "<major>.<minor>"`.
+//!
+//! The reader pulls bytes as it needs them (`mcap::io::MessageReader` over
+//! the sans-io parser), so it never waits for the end of a live stream.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::{self, BufReader, BufWriter, Read, Seek, Write};
+use std::path::Path;
+use std::sync::Arc;
+
+use mcap::records::MessageHeader;
+use mcap::write::NoSeek;
+use mcap::{McapError, WriteOptions};
+
+use super::{MessageSink, MessageSource};
+use crate::schema::{self, TopicSchema};
+use crate::{Message, PROTOCOL_VERSION, ProtocolError, codec};
+
+/// Channel metadata key holding the writer's protocol version.
+pub const VERSION_METADATA_KEY: &str = "protocol_version";
+
+/// Buffer between the MCAP writer/reader and the OS: large enough that a
+/// force frame of a few thousand particles is one system call.
+const IO_BUFFER: usize = 1 << 20;
+
+trait WriteSeek: Write + Seek + Send {}
+impl<T: Write + Seek + Send> WriteSeek for T {}
+
+type Writer = mcap::Writer<Box<dyn WriteSeek>>;
+
+/// Writes messages as an MCAP file or stream.
+///
+/// `finish` writes the summary and footer. A sink dropped without `finish`
+/// (an error path, a panic unwinding) finishes itself in `Drop`, so the
+/// file stays a complete MCAP of everything written; only a killed process
+/// (SIGKILL) leaves an unfinished file, which reads back as truncated.
+pub struct McapSink {
+    name: String,
+    writer: Option<Writer>,
+    state: SinkState,
+    /// Close a chunk and flush after every message (streams).
+    flush_each: bool,
+    channels: HashMap<&'static str, u16>,
+    written: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum SinkState {
+    Open,
+    /// A write failed; the mcap writer may be half-way through a record, so
+    /// nothing more is attempted on it.
+    Failed,
+    Finished,
+}
+
+impl McapSink {
+    /// A seekable MCAP file: chunked (1 MiB), zstd, summary with chunk and
+    /// message indexes.
+    pub fn create_file(path: &Path) -> Result<Self, ProtocolError> {
+        Self::create_file_with_chunk_size(path, WriteOptions::DEFAULT_CHUNK_SIZE)
+    }
+
+    /// [`Self::create_file`] with another target chunk size [bytes,
+    /// uncompressed]. Smaller chunks lose less to a killed writer and let a
+    /// reader seek more finely, at some cost in compression.
+    pub fn create_file_with_chunk_size(
+        path: &Path,
+        chunk_size: u64,
+    ) -> Result<Self, ProtocolError> {
+        let name = path.display().to_string();
+        let file = File::create(path).map_err(|source| ProtocolError::Io {
+            path: name.clone(),
+            source,
+        })?;
+        let out: Box<dyn WriteSeek> = Box::new(BufWriter::with_capacity(IO_BUFFER, file));
+        let writer = write_options(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(chunk_size))
+            .create(out)
+            .map_err(|e| write_error(&name, e))?;
+        Ok(Self::new(name, writer, false))
+    }
+
+    /// An MCAP stream on a non-seekable writer (a pipe, stdout). Every
+    /// message is closed into its own (uncompressed) chunk and flushed, so a
+    /// reader at the other end receives it immediately and an interruption
+    /// loses at most the message being written. `name` appears in errors.
+    /// Pass a buffered writer: the sink writes each message in several
+    /// pieces and flushes once per message.
+    pub fn stream(w: Box<dyn Write + Send>, name: &str) -> Result<Self, ProtocolError> {
+        let out: Box<dyn WriteSeek> = Box::new(NoSeek::new(w));
+        // Uncompressed: each message is a chunk of its own, which zstd
+        // compresses poorly (2.8x larger than the same frames in a file)
+        // and 5 to 10 times slower than copying (benches/transport.rs); a
+        // pipe between two local processes does not need the bytes saved.
+        // Still chunked, so a captured stream has chunk and message indexes.
+        let writer = write_options(None)
+            .disable_seeking(true)
+            .create(out)
+            .map_err(|e| write_error(name, e))?;
+        Ok(Self::new(name.into(), writer, true))
+    }
+
+    /// MCAP stream on this process's standard output.
+    pub fn stdout() -> Result<Self, ProtocolError> {
+        Self::stream(
+            Box::new(BufWriter::with_capacity(IO_BUFFER, raw_stdout())),
+            STDOUT,
+        )
+    }
+
+    fn new(name: String, writer: Writer, flush_each: bool) -> Self {
+        Self {
+            name,
+            writer: Some(writer),
+            state: SinkState::Open,
+            flush_each,
+            channels: HashMap::new(),
+            written: 0,
+        }
+    }
+
+    /// Messages written so far.
+    pub fn written(&self) -> u64 {
+        self.written
+    }
+
+    /// Where this sink writes (path or stream name).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn open_writer(&mut self) -> Result<&mut Writer, ProtocolError> {
+        let why = match self.state {
+            SinkState::Open => return Ok(self.writer.as_mut().expect("open sink has a writer")),
+            SinkState::Failed => "an earlier write failed",
+            SinkState::Finished => "the recording is already finished",
+        };
+        Err(ProtocolError::Io {
+            path: self.name.clone(),
+            source: io::Error::other(format!("cannot write: {why}")),
+        })
+    }
+
+    fn channel_id(&mut self, topic: &'static str) -> Result<u16, ProtocolError> {
+        if let Some(&id) = self.channels.get(topic) {
+            return Ok(id);
+        }
+        let spec = schema::for_topic(topic).ok_or_else(|| ProtocolError::Encode {
+            path: self.name.clone(),
+            topic: topic.into(),
+            reason: "topic has no schema record".into(),
+        })?;
+        let name = self.name.clone();
+        let writer = self.open_writer()?;
+        let schema_id = writer
+            .add_schema(spec.name, spec.encoding(), spec.text.as_bytes())
+            .map_err(|e| write_error(&name, e))?;
+        let metadata = BTreeMap::from([(VERSION_METADATA_KEY.to_string(), version_string())]);
+        let id = writer
+            .add_channel(schema_id, topic, spec.message_encoding(), &metadata)
+            .map_err(|e| write_error(&name, e))?;
+        self.channels.insert(topic, id);
+        Ok(id)
+    }
+
+    fn write_inner(&mut self, msg: &Message) -> Result<(), ProtocolError> {
+        // Encoding first: a message that cannot be encoded leaves the
+        // recording untouched and the sink usable.
+        let data = codec::encode(msg).map_err(|e| e.located(&self.name, self.written))?;
+        let channel_id = self.channel_id(msg.topic())?;
+        let log_time = msg.log_time_ns();
+        let header = MessageHeader {
+            channel_id,
+            // The recording-wide message index: unique and increasing per
+            // channel, as MCAP asks, and the number errors report.
+            sequence: u32::try_from(self.written).unwrap_or(u32::MAX),
+            log_time,
+            publish_time: log_time,
+        };
+        let flush_each = self.flush_each;
+        let name = self.name.clone();
+        let writer = self.open_writer()?;
+        let result = writer
+            .write_to_known_channel(&header, &data)
+            .and_then(|()| if flush_each { writer.flush() } else { Ok(()) });
+        if let Err(e) = result {
+            self.state = SinkState::Failed;
+            return Err(write_error(&name, e));
+        }
+        self.written += 1;
+        Ok(())
+    }
+}
+
+impl MessageSink for McapSink {
+    fn write(&mut self, msg: &Message) -> Result<(), ProtocolError> {
+        self.write_inner(msg)
+    }
+
+    fn finish(&mut self) -> Result<(), ProtocolError> {
+        match self.state {
+            SinkState::Finished => return Ok(()),
+            SinkState::Failed => {
+                return Err(ProtocolError::Io {
+                    path: self.name.clone(),
+                    source: io::Error::other("cannot finish: an earlier write failed"),
+                });
+            }
+            SinkState::Open => {}
+        }
+        // Whatever happens below, the writer is not touched again.
+        self.state = SinkState::Finished;
+        let mut writer = self.writer.take().expect("open sink has a writer");
+        writer.finish().map_err(|e| write_error(&self.name, e))?;
+        writer
+            .into_inner()
+            .flush()
+            .map_err(|source| ProtocolError::Io {
+                path: self.name.clone(),
+                source,
+            })
+    }
+}
+
+impl Drop for McapSink {
+    fn drop(&mut self) {
+        if self.state == SinkState::Open {
+            if let Err(e) = self.finish() {
+                // Drop cannot return the error; losing it silently would hide
+                // an incomplete recording.
+                eprintln!("protocol: finishing {} on drop failed: {e}", self.name);
+            }
+        }
+    }
+}
+
+/// Options shared by files and streams. `compression_threads(0)`: zstd
+/// compresses on the writing thread; background workers were no faster on
+/// this 2-core machine (see `benches/transport.rs`) and would compete with
+/// the simulation for the cores.
+fn write_options(compression: Option<mcap::Compression>) -> WriteOptions {
+    WriteOptions::new()
+        .compression(compression)
+        .compression_threads(0)
+        .library(concat!(
+            "protocol/",
+            env!("CARGO_PKG_VERSION"),
+            " (mcap-rs)"
+        ))
+}
+
+fn version_string() -> String {
+    format!("{}.{}", PROTOCOL_VERSION.major, PROTOCOL_VERSION.minor)
+}
+
+fn write_error(name: &str, e: McapError) -> ProtocolError {
+    let source = match e {
+        McapError::Io(source) => source,
+        other => io::Error::other(other),
+    };
+    ProtocolError::Io {
+        path: name.into(),
+        source,
+    }
+}
+
+pub(crate) const STDOUT: &str = "<stdout>";
+pub(crate) const STDIN: &str = "<stdin>";
+
+/// Standard output without std's line buffering (which would split binary
+/// data at every newline byte): a duplicate of fd 1 on Unix.
+fn raw_stdout() -> Box<dyn Write + Send> {
+    #[cfg(unix)]
+    {
+        use std::os::fd::AsFd;
+        if let Ok(fd) = io::stdout().as_fd().try_clone_to_owned() {
+            return Box::new(File::from(fd));
+        }
+    }
+    Box::new(io::stdout())
+}
+
+fn raw_stdin() -> Box<dyn Read + Send> {
+    #[cfg(unix)]
+    {
+        use std::os::fd::AsFd;
+        if let Ok(fd) = io::stdin().as_fd().try_clone_to_owned() {
+            return Box::new(File::from(fd));
+        }
+    }
+    Box::new(io::stdin())
+}
+
+/// Reads messages from an MCAP file or stream, as they arrive.
+///
+/// Messages on topics this build does not know are skipped (a newer minor
+/// version may add topics). After the first error the source ends: every
+/// error names the recording, and where it can the topic and the message
+/// index (0-based, recording order).
+pub struct McapSource {
+    name: String,
+    reader: mcap::io::MessageReader<Box<dyn Read + Send>>,
+    /// Complete messages read from the recording, including skipped ones.
+    seen: u64,
+    /// Channels already checked against the expected schema record.
+    checked: HashMap<u16, &'static TopicSchema>,
+    done: bool,
+}
+
+impl McapSource {
+    pub fn open_file(path: &Path) -> Result<Self, ProtocolError> {
+        let name = path.display().to_string();
+        let file = File::open(path).map_err(|source| ProtocolError::Io {
+            path: name.clone(),
+            source,
+        })?;
+        Ok(Self::from_reader(
+            Box::new(BufReader::with_capacity(IO_BUFFER, file)),
+            &name,
+        ))
+    }
+
+    /// Reads from any byte source, e.g. a pipe; `name` appears in errors.
+    /// Wrap an unbuffered reader in a `BufReader` for speed: a buffered
+    /// reader still returns whatever has arrived without waiting to fill.
+    pub fn from_reader(r: Box<dyn Read + Send>, name: &str) -> Self {
+        Self {
+            name: name.into(),
+            reader: mcap::io::MessageReader::new(r),
+            seen: 0,
+            checked: HashMap::new(),
+            done: false,
+        }
+    }
+
+    /// MCAP stream on this process's standard input.
+    pub fn stdin() -> Self {
+        Self::from_reader(
+            Box::new(BufReader::with_capacity(IO_BUFFER, raw_stdin())),
+            STDIN,
+        )
+    }
+
+    /// Complete messages read so far (including skipped unknown topics).
+    pub fn messages_read(&self) -> u64 {
+        self.seen
+    }
+
+    fn next_inner(&mut self) -> Option<Result<Message, ProtocolError>> {
+        loop {
+            let raw = match self.reader.next()? {
+                Ok(raw) => raw,
+                Err(e) => return Some(Err(read_error(&self.name, self.seen, e))),
+            };
+            let index = self.seen;
+            self.seen += 1;
+            let spec = match self.check_channel(&raw.channel, index) {
+                Ok(Some(spec)) => spec,
+                Ok(None) => continue,
+                Err(e) => return Some(Err(e)),
+            };
+            return Some(
+                codec::decode(spec.topic, &raw.data).map_err(|e| e.located(&self.name, index)),
+            );
+        }
+    }
+
+    /// The schema record of a known topic, checked once per channel;
+    /// `None` for a topic this build does not know.
+    fn check_channel(
+        &mut self,
+        channel: &Arc<mcap::Channel<'static>>,
+        index: u64,
+    ) -> Result<Option<&'static TopicSchema>, ProtocolError> {
+        if let Some(spec) = self.checked.get(&channel.id) {
+            return Ok(Some(spec));
+        }
+        let Some(spec) = schema::for_topic(&channel.topic) else {
+            return Ok(None);
+        };
+        let unexpected = |found: String, expected: String| ProtocolError::UnexpectedSchema {
+            path: self.name.clone(),
+            topic: channel.topic.clone(),
+            sequence: index,
+            found,
+            expected,
+        };
+        let (found_name, found_encoding) = match &channel.schema {
+            Some(s) => (s.name.as_str(), s.encoding.as_str()),
+            None => ("", ""),
+        };
+        if found_name != spec.name || found_encoding != spec.encoding() {
+            return Err(unexpected(
+                format!("{found_name} ({found_encoding})"),
+                format!("{} ({})", spec.name, spec.encoding()),
+            ));
+        }
+        if channel.message_encoding != spec.message_encoding() {
+            return Err(unexpected(
+                format!("message encoding {}", channel.message_encoding),
+                format!("message encoding {}", spec.message_encoding()),
+            ));
+        }
+        if let Some(v) = channel.metadata.get(VERSION_METADATA_KEY) {
+            let major = v.split('.').next().and_then(|m| m.parse::<u16>().ok());
+            match major {
+                Some(m) => codec::check_major(m).map_err(|e| e.located(&self.name, index))?,
+                None => {
+                    return Err(ProtocolError::BadMcap {
+                        path: self.name.clone(),
+                        reason: format!(
+                            "topic {}: channel metadata {VERSION_METADATA_KEY} = {v:?} is not \
+                             <major>.<minor>",
+                            channel.topic
+                        ),
+                    });
+                }
+            }
+        }
+        self.checked.insert(channel.id, spec);
+        Ok(Some(spec))
+    }
+}
+
+impl MessageSource for McapSource {
+    fn next_message(&mut self) -> Option<Result<Message, ProtocolError>> {
+        if self.done {
+            return None;
+        }
+        let next = self.next_inner();
+        if !matches!(next, Some(Ok(_))) {
+            self.done = true;
+        }
+        next
+    }
+}
+
+fn read_error(name: &str, seen: u64, e: McapError) -> ProtocolError {
+    let truncated = |reason: String| ProtocolError::Truncated {
+        path: name.into(),
+        after: seen,
+        reason,
+    };
+    match e {
+        McapError::UnexpectedEof => {
+            truncated("the recording ends in the middle of a record".into())
+        }
+        McapError::Io(source) if source.kind() == io::ErrorKind::UnexpectedEof => {
+            truncated(source.to_string())
+        }
+        McapError::Io(source) => ProtocolError::Io {
+            path: name.into(),
+            source,
+        },
+        McapError::BadMagic => ProtocolError::BadMcap {
+            path: name.into(),
+            reason: format!(
+                "bad magic bytes after {seen} messages (not an MCAP recording, or a damaged end)"
+            ),
+        },
+        other => ProtocolError::BadMcap {
+            path: name.into(),
+            reason: format!("after {seen} messages: {other}"),
+        },
+    }
+}
