@@ -62,13 +62,36 @@ fn loaded(dims: [usize; 3], text: &str, threads: usize) -> Dem {
 struct Rate {
     bond_steps_s: f64,
     particle_steps_s: f64,
+    /// Bond-steps per second of CPU time of the calling thread (meaningful
+    /// for one thread; immune to other load on the machine).
+    bond_steps_cpu_s: f64,
     allocs: u64,
+}
+
+/// CPU time of the calling thread [s] (Linux schedstat, ns resolution).
+fn thread_cpu_s() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .map_or(f64::NAN, |ns| ns * 1e-9)
+}
+
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_default()
 }
 
 fn measure(dims: [usize; 3], text: &str, threads: usize, budget_s: f64) -> Rate {
     let mut dem = loaded(dims, text, threads);
+    let measure_every = std::env::var("DEM_BENCH_MEASURE_EVERY").ok().and_then(|v| v.parse::<u64>().ok()).unwrap_or(1);
+    let mut n = 0u64;
+    let mut step = |dem: &mut Dem| {
+        n += 1;
+        dem.step_with(n % measure_every == 0);
+    };
     for _ in 0..20 {
-        dem.step();
+        step(&mut dem);
     }
     let bonds = dem.lattice.bond_count() as f64;
     let particles = dem.lattice.particle_count as f64;
@@ -76,21 +99,24 @@ fn measure(dims: [usize; 3], text: &str, threads: usize, budget_s: f64) -> Rate 
     let t = Instant::now();
     let mut probe = 0u64;
     while t.elapsed().as_secs_f64() < budget_s * 0.1 {
-        dem.step();
+        step(&mut dem);
         probe += 1;
     }
     let per_step = t.elapsed().as_secs_f64() / probe as f64;
     let steps = ((budget_s / per_step) as u64).max(5);
+    let c0 = thread_cpu_s();
     let a0 = ALLOCS.load(Ordering::Relaxed);
     let t = Instant::now();
     for _ in 0..steps {
-        dem.step();
+        step(&mut dem);
     }
     let el = t.elapsed().as_secs_f64();
     let allocs = ALLOCS.load(Ordering::Relaxed) - a0;
+    let cpu = thread_cpu_s() - c0;
     Rate {
         bond_steps_s: bonds * steps as f64 / el,
         particle_steps_s: particles * steps as f64 / el,
+        bond_steps_cpu_s: bonds * steps as f64 / cpu,
         allocs,
     }
 }
@@ -98,16 +124,34 @@ fn measure(dims: [usize; 3], text: &str, threads: usize, budget_s: f64) -> Rate 
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let budget = if quick { 0.3 } else { 1.5 };
+    if std::env::var("DEM_BENCH_PROFILE").is_ok() {
+        // One long measurement to profile the hot loop (perf record …).
+        let extra: Vec<String> = std::env::var("DEM_BENCH_SET").map(|v| v.split(';').map(String::from).collect()).unwrap_or_default();
+        let mut src = source(ALUMINA, &[]);
+        for e in &extra {
+            src.set(e).unwrap();
+        }
+        let text = toml::to_string(&src.table).unwrap();
+        let r = measure([10, 10, 20], &text, 1, 3.0);
+        println!("{:.3e} bond-steps per CPU-s", r.bond_steps_cpu_s);
+        return;
+    }
     println!("## Kernel throughput (Table 1 material: parallel bonds with moments, friction, viscous damping, rotation)\n");
-    println!("| lattice | bonds | threads | bond-steps/s | particle-steps/s | speed-up | allocations in step loop |");
-    println!("|---|---:|---:|---:|---:|---:|---:|");
+    println!("load average at start: {}\n", load_average());
+    println!("| lattice | bonds | threads | bond-steps/s | particle-steps/s | bond-steps per CPU-s (1 thread) | speed-up | allocations in step loop |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
     for dims in [[5, 5, 10], [10, 10, 20], [20, 20, 40], [40, 40, 80]] {
         let bonds = Lattice::new(dims, R).unwrap().bond_count();
         let one = measure(dims, ALUMINA, 1, budget);
         let two = measure(dims, ALUMINA, 2, budget);
         for (t, r) in [(1, &one), (2, &two)] {
+            let cpu = if t == 1 {
+                format!("{:.3e}", r.bond_steps_cpu_s)
+            } else {
+                "–".into()
+            };
             println!(
-                "| {}×{}×{} | {} | {} | {:.3e} | {:.3e} | {:.2} | {} |",
+                "| {}×{}×{} | {} | {} | {:.3e} | {:.3e} | {} | {:.2} | {} |",
                 dims[0],
                 dims[1],
                 dims[2],
@@ -115,17 +159,18 @@ fn main() {
                 t,
                 r.bond_steps_s,
                 r.particle_steps_s,
+                cpu,
                 r.bond_steps_s / one.bond_steps_s,
                 r.allocs
             );
         }
     }
     println!("\n## Other bond models at 10×10×20, 1 thread\n");
-    println!("| material | bond-steps/s | particle-steps/s |");
-    println!("|---|---:|---:|");
+    println!("| material | bond-steps/s | bond-steps per CPU-s | particle-steps/s |");
+    println!("|---|---:|---:|---:|");
     for (name, text) in [("soft-gel (contact bonds, no rotation)", GEL), ("contacts only", CONTACTS)] {
         let r = measure([10, 10, 20], text, 1, budget);
-        println!("| {name} | {:.3e} | {:.3e} |", r.bond_steps_s, r.particle_steps_s);
+        println!("| {name} | {:.3e} | {:.3e} | {:.3e} |", r.bond_steps_s, r.bond_steps_cpu_s, r.particle_steps_s);
     }
 
     // Relaxation over a synthetic drying.

@@ -4,7 +4,7 @@
 //! Stiffnesses here are *contact* stiffnesses: two balls with per-ball
 //! stiffness `k` in series give `K = k_i k_j/(k_i+k_j) = k/2` (DESIGN §3).
 
-use crate::vec3::{V3, dot, norm, scale, sub};
+use crate::vec3::{V3, dot, scale, sub};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactLaw {
@@ -42,9 +42,11 @@ pub fn series(a: f64, b: f64) -> f64 {
 /// Coulomb cap: scale `fs` down to `limit` if it exceeds it.
 #[inline(always)]
 pub fn coulomb_cap(fs: V3, limit: f64) -> V3 {
-    let m = norm(fs);
-    if m > limit {
-        if m > 0.0 { scale(fs, limit / m) } else { fs }
+    // Compared squared: the root is only needed when the cap applies.
+    let m2 = dot(fs, fs);
+    if m2 > limit * limit {
+        let m = m2.sqrt();
+        if limit > 0.0 { scale(fs, limit / m) } else { [0.0; 3] }
     } else {
         fs
     }

@@ -21,6 +21,10 @@ impl ContactBond {
     /// force magnitude `shear`, if any; the larger ratio wins a tie-in-step.
     #[inline(always)]
     pub fn crack(&self, tension: f64, shear: f64) -> Option<CrackKind> {
+        // Fast reject without division (the hot path).
+        if tension < self.normal_strength_n && shear < self.shear_strength_n {
+            return None;
+        }
         let rn = tension / self.normal_strength_n;
         let rs = shear / self.shear_strength_n;
         if rn >= 1.0 || rs >= 1.0 {

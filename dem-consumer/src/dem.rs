@@ -219,6 +219,12 @@ impl Dem {
     /// One explicit step (see [`kernel`]); this step's breaks are left in
     /// `self.breaks`.
     pub fn step(&mut self) -> StepSums {
+        self.step_with(true)
+    }
+
+    /// One step; `measure` = also compute the sums of the convergence
+    /// measure (a relaxation that checks every k-th step skips them between).
+    pub fn step_with(&mut self, measure: bool) -> StepSums {
         let fx = self.effect_set;
         let Self {
             params,
@@ -231,8 +237,10 @@ impl Dem {
         } = self;
         let sw = Stopwatch::start();
         match pool {
-            Some(pool) => pool.install(|| kernel::step(params, fx, particles, bonds, scratch)),
-            None => kernel::step(params, fx, particles, bonds, scratch),
+            Some(pool) => {
+                pool.install(|| kernel::step(params, fx, particles, bonds, scratch, measure))
+            }
+            None => kernel::step(params, fx, particles, bonds, scratch, measure),
         }
         sw.stop_into(&mut effects.contacts);
         self.breaks.clear();

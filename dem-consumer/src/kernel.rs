@@ -148,10 +148,11 @@ struct Hot {
     pb: ParallelBond,
     cb: ContactBond,
     alpha: f64,
+    measure: bool,
 }
 
 impl Hot {
-    fn new(k: &KernelParams) -> Self {
+    fn new(k: &KernelParams, measure: bool) -> Self {
         Self {
             r: k.radius_m,
             two_r: 2.0 * k.radius_m,
@@ -162,6 +163,7 @@ impl Hot {
             pb: k.parallel.unwrap_or_default(),
             cb: k.contact_bond.unwrap_or_default(),
             alpha: k.local_damping,
+            measure,
         }
     }
 }
@@ -183,16 +185,15 @@ fn slot<const MODEL: u8, const ROT: bool, const VISC: bool>(
     let du = sub(uj, ui);
     let mut dv = du;
     dv[d] += h.two_r;
-    let len = norm(dv);
-    // A coincident pair has no normal; give it none rather than NaN.
-    let n = if len > 0.0 {
-        scale(dv, 1.0 / len)
-    } else {
-        [0.0; 3]
-    };
+    // A coincident pair (|d| = 0) would divide by zero: the floor (10⁻¹²
+    // of a diameter) gives it a zero normal instead of NaN.
+    let len = norm(dv).max(1e-12 * h.two_r);
     // Overlap 2R − |d| without the cancellation of subtracting two nearly
-    // equal lengths: |d|² − 4R² = 4R·du_d + |du|².
-    let overlap = -(2.0 * h.two_r * du[d] + dot(du, du)) / (len + h.two_r);
+    // equal lengths: |d|² − 4R² = 4R·du_d + |du|². One division gives both
+    // 1/|d| and 1/(|d| + 2R).
+    let inv = 1.0 / (len * (len + h.two_r));
+    let n = scale(dv, (len + h.two_r) * inv);
+    let overlap = -(2.0 * h.two_r * du[d] + dot(du, du)) * (len * inv);
     let mut vrel = sub(vj, vi);
     if ROT {
         // Velocity of j's contact point relative to i's.
@@ -266,10 +267,9 @@ fn slot<const MODEL: u8, const ROT: bool, const VISC: bool>(
                 ),
             );
         }
-        let (sigma, tau) = pb.stresses(fb_n, fb_s, mb, n);
-        if let Some(kind) = pb.crack(sigma, tau) {
+        if let Some(c) = pb.check(fb_n, fb_s, mb, n) {
             *st.intact = false;
-            crack = Some((kind, sigma, tau));
+            crack = Some(c);
             fb_n = 0.0;
             fb_s = [0.0; 3];
             mb = [0.0; 3];
@@ -282,7 +282,8 @@ fn slot<const MODEL: u8, const ROT: bool, const VISC: bool>(
 
     let shear_elastic = add(f_s, fb_s);
     let elastic = add(scale(n, f_n + fb_n), shear_elastic);
-    let elastic_mag = norm(elastic);
+    // Only steps that check convergence pay for this root.
+    let elastic_mag = if h.measure { norm(elastic) } else { 0.0 };
     let mut force = elastic;
     let mut shear_total = shear_elastic;
     if VISC {
@@ -563,7 +564,7 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
                 // tests only) is held by its support: its net force is a
                 // reaction, not an imbalance.
                 let inv_m = s.inv_m[l];
-                if inv_m > 0.0 {
+                if h.measure && inv_m > 0.0 {
                     sums.net_n += norm(f);
                 }
                 let mut v = vi;
@@ -717,8 +718,9 @@ fn step_generic<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL:
     particles: &mut Particles,
     bonds: &mut Bonds,
     scratch: &mut Scratch,
+    measure: bool,
 ) {
-    let h = Hot::new(k);
+    let h = Hot::new(k, measure);
     let dims = k.dims;
     let Scratch {
         layers,
@@ -764,17 +766,20 @@ fn step_generic<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL:
     }
 }
 
-/// One explicit step with the kernel instantiated for `fx`.
+/// One explicit step with the kernel instantiated for `fx`. With
+/// `measure`, the step also sums the force magnitudes of the convergence
+/// measure (otherwise those sums are zero).
 pub fn step(
     k: &KernelParams,
     fx: EffectSet,
     particles: &mut Particles,
     bonds: &mut Bonds,
     scratch: &mut Scratch,
+    measure: bool,
 ) {
     macro_rules! go {
         ($m:expr, $r:expr, $v:expr, $l:expr) => {
-            step_generic::<$m, $r, $v, $l>(k, particles, bonds, scratch)
+            step_generic::<$m, $r, $v, $l>(k, particles, bonds, scratch, measure)
         };
     }
     macro_rules! by_model {

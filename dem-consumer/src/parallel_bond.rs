@@ -67,6 +67,32 @@ impl ParallelBond {
         (sigma, tau)
     }
 
+    /// The crack the state `(f_n, f_s, m)` causes, if any, with the
+    /// stresses `(σ, τ)`. The test needs no square root or division unless
+    /// the bond breaks: `σ ≥ σ̄_c ⇔ |M_s| R̄/I ≥ σ̄_c + F_n/A`, compared
+    /// squared (same for τ). This is the hot path of the kernel.
+    #[inline(always)]
+    pub fn check(&self, f_n: f64, f_s: V3, m: V3, n: V3) -> Option<(CrackKind, f64, f64)> {
+        let m_n = dot(m, n);
+        let m_s = sub(m, scale(n, m_n));
+        let k_i = self.radius_m / self.inertia_m4;
+        let k_j = self.radius_m / self.polar_m4;
+        // σ̄_c + F_n/A and the bending part, squared.
+        let sigma_room = self.normal_strength_pa + f_n / self.area_m2;
+        let bend_sq = dot(m_s, m_s) * k_i * k_i;
+        let normal = sigma_room <= 0.0 || bend_sq >= sigma_room * sigma_room;
+        // τ̄_c − |M_n| R̄/J and the shear-force part, squared.
+        let tau_room = self.shear_strength_pa - m_n.abs() * k_j;
+        let shear_sq = dot(f_s, f_s) / (self.area_m2 * self.area_m2);
+        let shear = tau_room <= 0.0 || shear_sq >= tau_room * tau_room;
+        if normal || shear {
+            let (sigma, tau) = self.stresses(f_n, f_s, m, n);
+            self.crack(sigma, tau).map(|k| (k, sigma, tau))
+        } else {
+            None
+        }
+    }
+
     /// The crack a stress state causes, if any. When both limits are
     /// reached in the same step, the one exceeded by the larger ratio wins
     /// (normal on a tie).

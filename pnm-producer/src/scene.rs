@@ -124,7 +124,7 @@ pub struct Vapour {
     pub solver: SolverKind,
     /// Cholesky: nodes added to the gas domain by bordering before the
     /// factor is rebuilt; 0 = refactorise at every solve.
-    pub refactor_after_nodes: u32,
+    pub max_bordered_nodes: u32,
     /// CG: stop at ‖r‖ ≤ tolerance · ‖b‖.
     pub cg_tolerance: f64,
 }
@@ -229,7 +229,7 @@ impl Default for Vapour {
     fn default() -> Self {
         Self {
             solver: SolverKind::Cholesky,
-            refactor_after_nodes: 64,
+            max_bordered_nodes: 64,
             cg_tolerance: 1e-12,
         }
     }
@@ -514,10 +514,10 @@ impl Scene {
                 "0 < tolerance ≤ 1e-3".into(),
             );
         }
-        if self.vapour.refactor_after_nodes > 4096 {
+        if self.vapour.max_bordered_nodes > 4096 {
             return bad(
-                "vapour.refactor_after_nodes",
-                self.vapour.refactor_after_nodes.to_string(),
+                "vapour.max_bordered_nodes",
+                self.vapour.max_bordered_nodes.to_string(),
                 "0..=4096".into(),
             );
         }

@@ -54,7 +54,7 @@ impl Lcg {
     }
     fn force(&mut self) -> [f64; 3] {
         const F: f64 = 3.5e-7;
-        if self.next() % 10 == 0 {
+        if self.next().is_multiple_of(10) {
             std::array::from_fn(|_| (self.next() as f64 / (1u64 << 53) as f64 - 0.5) * F)
         } else {
             std::array::from_fn(|_| (self.next() % 5) as f64 - 2.0).map(|k| k * F / 2f64.sqrt())
@@ -89,7 +89,7 @@ fn workloads(frames: usize, particles: u32) -> Vec<Workload> {
     const K: u64 = 25;
     let sparse_pool: Vec<Message> = (0..2 * K)
         .map(|seq| {
-            if seq % K == 0 {
+            if seq.is_multiple_of(K) {
                 keyframe(&mut rng, seq)
             } else {
                 let changed = (particles / 50).max(1);

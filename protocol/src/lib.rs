@@ -5,6 +5,12 @@
 //!
 //! This crate owns *what* is exchanged and *how it travels*. It must not
 //! know any physics: no pore network, no DEM, no material parameters.
+//!
+//! Map: [`messages`] (the types) and [`message`] (their sum, topic and
+//! codec) · [`topics`] · [`codec`] (bytes) · [`schema`] (the schema record of
+//! each topic, generated into `schemas/`) · [`transport`] (sink/source
+//! traits; [`transport::mcap`] file and stream, [`transport::channel`]) ·
+//! [`interrupt`] (orderly stop on SIGINT/SIGTERM) · [`period`] · [`time`].
 
 pub mod codec;
 pub mod error;

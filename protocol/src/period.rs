@@ -33,9 +33,9 @@ impl PeriodTracker {
     }
 
     pub fn classify(&mut self, normalised_rate: f64) -> DryingPeriod {
-        // A NaN rate compares false and so ends the first period: never
-        // silently keep "first" on garbage.
-        if !(normalised_rate >= FIRST_PERIOD_MIN_NORMALISED_RATE) {
+        // A NaN rate ends the first period: never silently keep "first"
+        // on garbage.
+        if normalised_rate.is_nan() || normalised_rate < FIRST_PERIOD_MIN_NORMALISED_RATE {
             self.second_started = true;
         }
         if self.second_started {

@@ -151,7 +151,10 @@ impl RawChannel {
     }
 }
 
-fn raw_mcap(channels: &[RawChannel], messages: &[(usize, Vec<u8>)]) -> Vec<u8> {
+/// A message of a hand-made MCAP: index into its channel list, body bytes.
+type RawMessage = (usize, Vec<u8>);
+
+fn raw_mcap(channels: &[RawChannel], messages: &[RawMessage]) -> Vec<u8> {
     let mut out = Cursor::new(Vec::new());
     {
         let mut w = mcap::Writer::new(&mut out).unwrap();
@@ -263,7 +266,7 @@ fn undecodable_message_names_topic_and_sequence() {
         RawChannel::like_ours(topics::STATS),
         RawChannel::like_ours(topics::FORCES),
     ];
-    let cases: Vec<(Vec<(usize, Vec<u8>)>, &str)> = vec![
+    let cases: Vec<(Vec<RawMessage>, &str)> = vec![
         // Garbage bincode (a huge length prefix) on the bulk topic.
         (
             vec![
@@ -495,4 +498,79 @@ fn missing_file_error_names_the_path() {
         .expect("no such dir");
     assert!(err.to_string().contains("dir.mcap"), "{err}");
     let _ = std::io::stderr().flush();
+}
+
+#[test]
+fn absurd_record_length_is_an_error_not_an_allocation() {
+    let msgs = recording(2, 4);
+    let (bytes, ends) = stream_with_ends(&msgs);
+    // The length field of the header record, and of the first chunk.
+    for at in [9, ends[0] + 1] {
+        for len in [u64::MAX, 1 << 40] {
+            let mut damaged = bytes.clone();
+            damaged[at..at + 8].copy_from_slice(&len.to_le_bytes());
+            let (got, err) = read_bytes(damaged);
+            assert!(got.len() <= 1, "at {at}");
+            assert!(
+                matches!(
+                    err,
+                    Some(ProtocolError::BadMcap { .. } | ProtocolError::Truncated { .. })
+                ),
+                "at {at}, length {len}: {err:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn damaged_bytes_never_panic_and_never_deliver_damaged_messages() {
+    let msgs = recording(4, 6);
+    let stream = stream_bytes(&msgs);
+    let path = temp_path("damaged.mcap");
+    let mut sink = McapSink::create_file_with_chunk_size(&path, 512).unwrap();
+    write_all(&mut sink, &msgs);
+    let file = std::fs::read(&path).unwrap();
+    std::fs::remove_file(&path).ok();
+    let mut rng = Doubles::new(99);
+    for original in [stream, file] {
+        for case in 0..800 {
+            let mut damaged = original.clone();
+            // One to three bytes overwritten at random places.
+            for _ in 0..=(case % 3) {
+                let at = (rng.unit() * damaged.len() as f64) as usize % damaged.len();
+                damaged[at] = (rng.unit() * 256.0) as u8;
+            }
+            let result = std::panic::catch_unwind(|| read_bytes(damaged.clone()));
+            let (got, _err) = result.unwrap_or_else(|_| {
+                std::fs::write(temp_path("panic-case.mcap"), &damaged).ok();
+                panic!("case {case}: the reader panicked (input saved as panic-case.mcap)")
+            });
+            // CRCs catch damage inside chunks: what arrives is intact.
+            assert_eq!(got[..], msgs[..got.len()], "case {case}");
+        }
+    }
+}
+
+#[test]
+fn file_of_a_killed_writer_keeps_its_complete_chunks() {
+    let msgs = recording(40, 200);
+    let path = temp_path("killed.mcap");
+    let mut sink = McapSink::create_file_with_chunk_size(&path, 16 * 1024).unwrap();
+    for m in &msgs {
+        sink.write(m).unwrap();
+    }
+    // No destructor runs in a killed process: not even the buffer flush.
+    std::mem::forget(sink);
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::remove_file(&path).ok();
+    let (got, err) = read_bytes(bytes);
+    eprintln!("{} of {} messages, then {err:?}", got.len(), msgs.len());
+    assert!(
+        got.len() > msgs.len() / 2,
+        "{} of {}",
+        got.len(),
+        msgs.len()
+    );
+    assert_eq!(got[..], msgs[..got.len()]);
+    assert_truncated_after(err, got.len(), "killed file writer");
 }

@@ -1,9 +1,8 @@
 //! Sparse Cholesky (faer) on a growing unknown set, by bordering.
 //!
-//! One symbolic analysis of the full pattern of K serves the whole run:
-//! nodes outside the set get an identity row, so every factorisation has
-//! the same pattern. Between factorisations, nodes that join the set are
-//! handled as a border on the last factor K₀ = K[U₀,U₀]:
+//! A factorisation covers the unknown set U₀ of its moment (pattern and
+//! symbolic analysis of K[U₀,U₀] only, so early factors are small). Nodes
+//! that join later are bordered onto it:
 //!
 //! ```text
 //! [K₀  B] [x₀']   [b₀]      W = K₀⁻¹ B          (one solve per added node)
@@ -11,9 +10,14 @@
 //!                           S y = b_a − Bᵀ K₀⁻¹ b₀,   x₀' = K₀⁻¹b₀ − W y
 //! ```
 //!
-//! so a node costs one triangular solve pair instead of a factorisation;
-//! after `refactor_after` added nodes the factor is rebuilt on the whole
-//! set. `refactor_after = 0` refactorises at every solve.
+//! A node thus costs one pair of triangular solves instead of a
+//! factorisation, plus O(|U₀|·m) to assemble u with m bordered nodes. The
+//! factor is rebuilt when the time spent bordering since the last
+//! factorisation exceeds what that factorisation cost (ski-rental rule, so
+//! the interval adapts to the network size), or after `max_bordered` nodes
+//! (0 = refactorise at every solve).
+
+use std::time::Instant;
 
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
@@ -24,181 +28,160 @@ use super::{GrowingSolver, diagonal};
 use crate::error::Error;
 use crate::network::Network;
 
+const NOT_IN: u32 = u32::MAX;
+
 pub struct CholeskySolver {
     n: usize,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
-    /// Position in `values` of each adjacency entry's lower-triangle slot
-    /// (`usize::MAX` for the upper one).
-    adj_pos: Vec<usize>,
-    diag_pos: Vec<usize>,
-    symbolic: SymbolicLlt<usize>,
-    llt: Option<Llt<usize, f64>>,
-    values: Vec<f64>,
     /// b = far-field conductance · u∞ (nonzero on the top layer only).
     rhs: Vec<f64>,
-    /// Membership of U₀ (the set of the current factor).
-    base: Vec<bool>,
-    /// K₀⁻¹ b₀.
+    /// Compact index in U₀ per node (`NOT_IN` outside).
+    base_index: Vec<u32>,
+    /// Nodes of U₀ in compact order.
+    base_nodes: Vec<u32>,
+    llt: Option<Llt<usize, f64>>,
+    /// K₀⁻¹ b₀ (compact).
     x0: Vec<f64>,
-    /// Nodes bordered onto the factor, in order.
+    /// Nodes bordered onto the factor, in order, and their index there.
     added: Vec<u32>,
-    /// Index in `added` per node (`u32::MAX` if not added).
     added_index: Vec<u32>,
-    /// Columns of W (`None` when the node has no neighbour in U₀).
+    /// Columns of W (compact; `None` when the node has no neighbour in U₀).
     w: Vec<Option<Vec<f64>>>,
     /// Packed lower-triangular Cholesky factor of S, row by row.
     ls: Vec<f64>,
     /// Forward-substituted right-hand side of the S system.
     z: Vec<f64>,
-    refactor_after: usize,
+    max_bordered: usize,
     factorisations: u64,
-    scratch: Vec<f64>,
+    last_factor_s: f64,
+    bordering_s: f64,
 }
 
 impl CholeskySolver {
-    pub fn new(net: &Network, u_far: f64, refactor_after: usize) -> Result<Self, Error> {
+    pub fn new(net: &Network, u_far: f64, max_bordered: usize) -> Result<Self, Error> {
         let n = net.node_count;
-        let mut col_ptr = Vec::with_capacity(n + 1);
-        let mut row_idx = Vec::new();
-        let mut diag_pos = vec![0; n];
-        let mut adj_pos = vec![usize::MAX; net.adj_node.len()];
-        col_ptr.push(0);
-        for j in 0..n {
-            diag_pos[j] = row_idx.len();
-            row_idx.push(j);
-            let mut lower: Vec<(usize, usize)> = net
-                .neighbours(j)
-                .filter(|&k| net.adj_node[k] as usize > j)
-                .map(|k| (net.adj_node[k] as usize, k))
-                .collect();
-            lower.sort_unstable();
-            for (i, k) in lower {
-                adj_pos[k] = row_idx.len();
-                row_idx.push(i);
-            }
-            col_ptr.push(row_idx.len());
-        }
-        let sym_ref = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-        let symbolic = SymbolicLlt::try_new(sym_ref, Side::Lower)
-            .map_err(|e| Error::Solver(format!("symbolic Cholesky failed: {e:?}")))?;
-        let values = vec![0.0; row_idx.len()];
-        let rhs = (0..n).map(|i| net.far_conductance[i] * u_far).collect();
         Ok(Self {
             n,
-            col_ptr,
-            row_idx,
-            adj_pos,
-            diag_pos,
-            symbolic,
+            rhs: (0..n).map(|i| net.far_conductance[i] * u_far).collect(),
+            base_index: vec![NOT_IN; n],
+            base_nodes: Vec::new(),
             llt: None,
-            values,
-            rhs,
-            base: vec![false; n],
-            x0: vec![0.0; n],
+            x0: Vec::new(),
             added: Vec::new(),
-            added_index: vec![u32::MAX; n],
+            added_index: vec![NOT_IN; n],
             w: Vec::new(),
             ls: Vec::new(),
             z: Vec::new(),
-            refactor_after,
+            max_bordered,
             factorisations: 0,
-            scratch: Vec::new(),
+            last_factor_s: 0.0,
+            bordering_s: 0.0,
         })
     }
 
-    /// Factorises K[U,U] ⊕ I for U = `active` and solves for x₀.
+    /// Factorises K[U,U] for U = `active` and solves for x₀.
     fn refactor(&mut self, net: &Network, active: &[bool]) -> Result<(), Error> {
-        self.values.fill(0.0);
-        for j in 0..self.n {
-            if active[j] {
-                self.values[self.diag_pos[j]] = diagonal(net, j);
-                for k in net.neighbours(j) {
-                    let i = net.adj_node[k] as usize;
-                    let p = self.adj_pos[k];
-                    if p != usize::MAX && active[i] {
-                        self.values[p] = -net.adj_conductance[k];
-                    }
-                }
-            } else {
-                self.values[self.diag_pos[j]] = 1.0;
+        let t0 = Instant::now();
+        for &v in &self.base_nodes {
+            self.base_index[v as usize] = NOT_IN;
+        }
+        for &v in &self.added {
+            self.added_index[v as usize] = NOT_IN;
+        }
+        self.base_nodes.clear();
+        for i in 0..self.n {
+            if active[i] {
+                self.base_index[i] = self.base_nodes.len() as u32;
+                self.base_nodes.push(i as u32);
             }
         }
-        let sym = SymbolicSparseColMatRef::new_checked(
-            self.n,
-            self.n,
-            &self.col_ptr,
-            None,
-            &self.row_idx,
-        );
-        let mat = SparseColMatRef::new(sym, &self.values);
-        let llt = Llt::try_new_with_symbolic(self.symbolic.clone(), mat, Side::Lower)
-            .map_err(|e| Error::Solver(format!("Cholesky factorisation failed: {e:?}")))?;
-        for i in 0..self.n {
-            self.x0[i] = if active[i] { self.rhs[i] } else { 0.0 };
+        let m = self.base_nodes.len();
+        let mut col_ptr = Vec::with_capacity(m + 1);
+        let mut row_idx = Vec::new();
+        let mut values = Vec::new();
+        col_ptr.push(0usize);
+        let mut lower: Vec<(usize, f64)> = Vec::new();
+        for (c, &v) in self.base_nodes.iter().enumerate() {
+            let v = v as usize;
+            row_idx.push(c);
+            values.push(diagonal(net, v));
+            lower.clear();
+            for k in net.neighbours(v) {
+                let r = self.base_index[net.adj_node[k] as usize];
+                if r != NOT_IN && r as usize > c {
+                    lower.push((r as usize, -net.adj_conductance[k]));
+                }
+            }
+            lower.sort_unstable_by_key(|e| e.0);
+            for &(r, g) in &lower {
+                row_idx.push(r);
+                values.push(g);
+            }
+            col_ptr.push(row_idx.len());
         }
-        llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut self.x0, self.n, 1));
-        self.llt = Some(llt);
-        self.base.copy_from_slice(active);
-        for &v in &self.added {
-            self.added_index[v as usize] = u32::MAX;
+        self.x0 = self.base_nodes.iter().map(|&v| self.rhs[v as usize]).collect();
+        if m > 0 {
+            let sym = SymbolicSparseColMatRef::new_checked(m, m, &col_ptr, None, &row_idx);
+            let symbolic = SymbolicLlt::try_new(sym, Side::Lower)
+                .map_err(|e| Error::Solver(format!("symbolic Cholesky failed: {e:?}")))?;
+            let mat = SparseColMatRef::new(sym, &values);
+            let llt = Llt::try_new_with_symbolic(symbolic, mat, Side::Lower)
+                .map_err(|e| Error::Solver(format!("Cholesky factorisation failed: {e:?}")))?;
+            llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut self.x0, m, 1));
+            self.llt = Some(llt);
+        } else {
+            self.llt = None;
         }
         self.added.clear();
         self.w.clear();
         self.ls.clear();
         self.z.clear();
         self.factorisations += 1;
+        self.last_factor_s = t0.elapsed().as_secs_f64();
+        self.bordering_s = 0.0;
         Ok(())
     }
 
     /// Borders node v onto the factor. Returns false if S lost positive
     /// definiteness to round-off (the caller then refactorises).
     fn border(&mut self, net: &Network, v: usize) -> bool {
-        let Some(llt) = self.llt.as_ref() else {
-            return false;
-        };
-        // B_v: coupling of v to U₀ (K entries are −g).
-        let mut has_base_neighbour = false;
-        self.scratch.clear();
-        self.scratch.resize(self.n, 0.0);
-        for k in net.neighbours(v) {
-            let i = net.adj_node[k] as usize;
-            if self.base[i] {
-                self.scratch[i] = -net.adj_conductance[k];
-                has_base_neighbour = true;
+        let m0 = self.base_nodes.len();
+        // B_v: coupling of v to U₀ (K entries are −g), compact rows.
+        let bv: Vec<(usize, f64)> = net
+            .neighbours(v)
+            .filter_map(|k| {
+                let r = self.base_index[net.adj_node[k] as usize];
+                (r != NOT_IN).then(|| (r as usize, -net.adj_conductance[k]))
+            })
+            .collect();
+        let w_v = match (&self.llt, bv.is_empty()) {
+            (Some(llt), false) => {
+                let mut col = vec![0.0; m0];
+                for &(r, g) in &bv {
+                    col[r] = g;
+                }
+                llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut col, m0, 1));
+                Some(col)
             }
-        }
-        let w_v = if has_base_neighbour {
-            let mut col = self.scratch.clone();
-            llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut col, self.n, 1));
-            Some(col)
-        } else {
-            None
+            _ => None,
         };
         // Row of S: S_vj = K_vj − B_vᵀ w_j for earlier added j, then S_vv.
         let m = self.added.len();
-        let bv: Vec<(usize, f64)> = net
-            .neighbours(v)
-            .filter(|&k| self.base[net.adj_node[k] as usize])
-            .map(|k| (net.adj_node[k] as usize, -net.adj_conductance[k]))
-            .collect();
         let mut s = vec![0.0; m + 1];
         for k in net.neighbours(v) {
-            let i = net.adj_node[k] as usize;
-            let idx = self.added_index[i];
-            if idx != u32::MAX {
+            let idx = self.added_index[net.adj_node[k] as usize];
+            if idx != NOT_IN {
                 s[idx as usize] -= net.adj_conductance[k];
             }
         }
         for (j, wj) in self.w.iter().enumerate() {
             if let Some(wj) = wj {
-                s[j] -= bv.iter().map(|&(i, g)| g * wj[i]).sum::<f64>();
+                s[j] -= bv.iter().map(|&(r, g)| g * wj[r]).sum::<f64>();
             }
         }
         s[m] = diagonal(net, v)
             - w_v
                 .as_ref()
-                .map_or(0.0, |wv| bv.iter().map(|&(i, g)| g * wv[i]).sum::<f64>());
+                .map_or(0.0, |wv| bv.iter().map(|&(r, g)| g * wv[r]).sum::<f64>());
         // Append to the Cholesky factor of S: L l = s[..m], λ² = s_m − l·l.
         let mut l = vec![0.0; m + 1];
         for i in 0..m {
@@ -211,7 +194,7 @@ impl CholeskySolver {
             return false;
         }
         l[m] = lam2.sqrt();
-        let r_v = self.rhs[v] - bv.iter().map(|&(i, g)| g * self.x0[i]).sum::<f64>();
+        let r_v = self.rhs[v] - bv.iter().map(|&(r, g)| g * self.x0[r]).sum::<f64>();
         let zdot: f64 = (0..m).map(|j| l[j] * self.z[j]).sum();
         self.z.push((r_v - zdot) / l[m]);
         self.ls.extend_from_slice(&l);
@@ -222,32 +205,31 @@ impl CholeskySolver {
     }
 
     /// u = x₀ − W y on U₀, y on the added nodes.
-    fn assemble(&self, active: &[bool], u: &mut [f64]) {
+    fn assemble(&self, u: &mut [f64]) {
         let m = self.added.len();
         let mut y = self.z.clone();
         for i in (0..m).rev() {
-            let diag = self.ls[i * (i + 1) / 2 + i];
-            y[i] /= diag;
+            let row = i * (i + 1) / 2;
+            y[i] /= self.ls[row + i];
             let yi = y[i];
             for j in 0..i {
-                y[j] -= self.ls[i * (i + 1) / 2 + j] * yi;
+                y[j] -= self.ls[row + j] * yi;
             }
         }
-        for i in 0..self.n {
-            u[i] = if self.base[i] { self.x0[i] } else { 0.0 };
-        }
-        for (j, wj) in self.w.iter().enumerate() {
+        let mut x = self.x0.clone();
+        for (wj, &yj) in self.w.iter().zip(&y) {
             if let Some(wj) = wj {
-                let yj = y[j];
-                for (ui, wi) in u.iter_mut().zip(wj) {
-                    *ui -= wi * yj;
+                for (xi, wi) in x.iter_mut().zip(wj) {
+                    *xi -= wi * yj;
                 }
             }
+        }
+        for (c, &v) in self.base_nodes.iter().enumerate() {
+            u[v as usize] = x[c];
         }
         for (j, &v) in self.added.iter().enumerate() {
             u[v as usize] = y[j];
         }
-        debug_assert!((0..self.n).all(|i| active[i] || u[i] == 0.0));
     }
 }
 
@@ -259,9 +241,12 @@ impl GrowingSolver for CholeskySolver {
         new: &[u32],
         u: &mut [f64],
     ) -> Result<(), Error> {
-        let fits = self.llt.is_some() && self.added.len() + new.len() <= self.refactor_after;
-        let mut ok = fits;
-        if fits {
+        let t0 = Instant::now();
+        let alpha: f64 = std::env::var("PNM_ALPHA").ok().and_then(|s| s.parse().ok()).unwrap_or(2.0);
+        let limit = ((alpha * (self.base_nodes.len() as f64).sqrt()).ceil() as usize).max(8).min(self.max_bordered);
+        let mut ok = self.factorisations > 0
+            && self.added.len() + new.len() <= limit;
+        if ok {
             for &v in new {
                 if !self.border(net, v as usize) {
                     ok = false;
@@ -272,7 +257,10 @@ impl GrowingSolver for CholeskySolver {
         if !ok {
             self.refactor(net, active)?;
         }
-        self.assemble(active, u);
+        self.assemble(u);
+        if ok {
+            self.bordering_s += t0.elapsed().as_secs_f64();
+        }
         Ok(())
     }
 

@@ -17,6 +17,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use mcap::records::MessageHeader;
+use mcap::sans_io::LinearReaderOptions;
 use mcap::write::NoSeek;
 use mcap::{McapError, WriteOptions};
 
@@ -31,6 +32,12 @@ pub const VERSION_METADATA_KEY: &str = "protocol_version";
 /// force frame of a few thousand particles is one system call.
 const IO_BUFFER: usize = 1 << 20;
 
+/// Largest record (or decompressed chunk) the reader accepts. Without a
+/// limit a damaged length field makes the mcap reader panic or try to
+/// allocate exabytes; 1 GiB is ~40 times a contact-force snapshot of a
+/// million-particle lattice.
+pub const MAX_RECORD_BYTES: usize = 1 << 30;
+
 trait WriteSeek: Write + Seek + Send {}
 impl<T: Write + Seek + Send> WriteSeek for T {}
 
@@ -40,8 +47,10 @@ type Writer = mcap::Writer<Box<dyn WriteSeek>>;
 ///
 /// `finish` writes the summary and footer. A sink dropped without `finish`
 /// (an error path, a panic unwinding) finishes itself in `Drop`, so the
-/// file stays a complete MCAP of everything written; only a killed process
-/// (SIGKILL) leaves an unfinished file, which reads back as truncated.
+/// file stays a complete MCAP of everything written. Only a killed process
+/// (SIGKILL, power loss) leaves an unfinished recording: a file then reads
+/// back as truncated after its last complete chunk (up to one chunk of
+/// messages lost), a stream after its last complete message.
 pub struct McapSink {
     name: String,
     writer: Option<Writer>,
@@ -232,12 +241,12 @@ impl MessageSink for McapSink {
 
 impl Drop for McapSink {
     fn drop(&mut self) {
-        if self.state == SinkState::Open {
-            if let Err(e) = self.finish() {
-                // Drop cannot return the error; losing it silently would hide
-                // an incomplete recording.
-                eprintln!("protocol: finishing {} on drop failed: {e}", self.name);
-            }
+        if self.state == SinkState::Open
+            && let Err(e) = self.finish()
+        {
+            // Drop cannot return the error; losing it silently would hide
+            // an incomplete recording.
+            eprintln!("protocol: finishing {} on drop failed: {e}", self.name);
         }
     }
 }
@@ -334,7 +343,7 @@ impl McapSource {
     pub fn from_reader(r: Box<dyn Read + Send>, name: &str) -> Self {
         Self {
             name: name.into(),
-            reader: mcap::io::MessageReader::new(r),
+            reader: mcap::io::MessageReader::new_with_options(r, read_options()),
             seen: 0,
             checked: HashMap::new(),
             done: false,
@@ -443,6 +452,17 @@ impl MessageSource for McapSource {
     }
 }
 
+/// The mcap reader checks no CRC by default. Chunk CRCs are checked
+/// *before* any message of the chunk is handed out, so a damaged message is
+/// never delivered; the data and summary CRCs catch damage elsewhere.
+fn read_options() -> LinearReaderOptions {
+    LinearReaderOptions::default()
+        .with_record_length_limit(MAX_RECORD_BYTES)
+        .with_prevalidate_chunk_crcs(true)
+        .with_validate_data_section_crc(true)
+        .with_validate_summary_section_crc(true)
+}
+
 fn read_error(name: &str, seen: u64, e: McapError) -> ProtocolError {
     let truncated = |reason: String| ProtocolError::Truncated {
         path: name.into(),
@@ -453,6 +473,10 @@ fn read_error(name: &str, seen: u64, e: McapError) -> ProtocolError {
         McapError::UnexpectedEof => {
             truncated("the recording ends in the middle of a record".into())
         }
+        // What a killed file writer leaves: the last chunk's header is still
+        // the placeholder (length and CRC 0) written before its messages.
+        // Damage inside a finished chunk fails its CRC first.
+        McapError::UnexpectedEoc => truncated("the last chunk is incomplete".into()),
         McapError::Io(source) if source.kind() == io::ErrorKind::UnexpectedEof => {
             truncated(source.to_string())
         }

@@ -61,14 +61,14 @@ pub fn header(particles: u32) -> RecordingHeader {
 }
 
 pub fn force_frame(seq: u64, particles: u32, d: &mut Doubles) -> ForceFrame {
-    let forces = if seq % K == 0 {
+    let forces = if seq.is_multiple_of(K) {
         ForceUpdate::Keyframe {
             force_n: (0..particles).map(|_| d.vec3()).collect(),
         }
     } else {
         // Every third particle changed; one force is exactly -0.0.
         let particle: Vec<u32> = (0..particles)
-            .filter(|p| (p + seq as u32) % 3 == 0)
+            .filter(|p| (p + seq as u32).is_multiple_of(3))
             .collect();
         let mut force_n: Vec<[f64; 3]> = particle.iter().map(|_| d.vec3()).collect();
         if let Some(f) = force_n.first_mut() {
