@@ -84,11 +84,14 @@ fn load_average() -> String {
 
 fn measure(dims: [usize; 3], text: &str, threads: usize, budget_s: f64) -> Rate {
     let mut dem = loaded(dims, text, threads);
-    let measure_every = std::env::var("DEM_BENCH_MEASURE_EVERY").ok().and_then(|v| v.parse::<u64>().ok()).unwrap_or(1);
+    let measure_every = std::env::var("DEM_BENCH_MEASURE_EVERY")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+        .unwrap_or(1);
     let mut n = 0u64;
     let mut step = |dem: &mut Dem| {
         n += 1;
-        dem.step_with(n % measure_every == 0);
+        dem.step_with(n.is_multiple_of(measure_every));
     };
     for _ in 0..20 {
         step(&mut dem);
@@ -126,7 +129,9 @@ fn main() {
     let budget = if quick { 0.3 } else { 1.5 };
     if std::env::var("DEM_BENCH_PROFILE").is_ok() {
         // One long measurement to profile the hot loop (perf record …).
-        let extra: Vec<String> = std::env::var("DEM_BENCH_SET").map(|v| v.split(';').map(String::from).collect()).unwrap_or_default();
+        let extra: Vec<String> = std::env::var("DEM_BENCH_SET")
+            .map(|v| v.split(';').map(String::from).collect())
+            .unwrap_or_default();
         let mut src = source(ALUMINA, &[]);
         for e in &extra {
             src.set(e).unwrap();
@@ -136,9 +141,13 @@ fn main() {
         println!("{:.3e} bond-steps per CPU-s", r.bond_steps_cpu_s);
         return;
     }
-    println!("## Kernel throughput (Table 1 material: parallel bonds with moments, friction, viscous damping, rotation)\n");
+    println!(
+        "## Kernel throughput (Table 1 material: parallel bonds with moments, friction, viscous damping, rotation)\n"
+    );
     println!("load average at start: {}\n", load_average());
-    println!("| lattice | bonds | threads | bond-steps/s | particle-steps/s | bond-steps per CPU-s (1 thread) | speed-up | allocations in step loop |");
+    println!(
+        "| lattice | bonds | threads | bond-steps/s | particle-steps/s | bond-steps per CPU-s (1 thread) | speed-up | allocations in step loop |"
+    );
     println!("|---|---:|---:|---:|---:|---:|---:|---:|");
     for dims in [[5, 5, 10], [10, 10, 20], [20, 20, 40], [40, 40, 80]] {
         let bonds = Lattice::new(dims, R).unwrap().bond_count();
@@ -168,9 +177,15 @@ fn main() {
     println!("\n## Other bond models at 10×10×20, 1 thread\n");
     println!("| material | bond-steps/s | bond-steps per CPU-s | particle-steps/s |");
     println!("|---|---:|---:|---:|");
-    for (name, text) in [("soft-gel (contact bonds, no rotation)", GEL), ("contacts only", CONTACTS)] {
+    for (name, text) in [
+        ("soft-gel (contact bonds, no rotation)", GEL),
+        ("contacts only", CONTACTS),
+    ] {
         let r = measure([10, 10, 20], text, 1, budget);
-        println!("| {name} | {:.3e} | {:.3e} | {:.3e} |", r.bond_steps_s, r.bond_steps_cpu_s, r.particle_steps_s);
+        println!(
+            "| {name} | {:.3e} | {:.3e} | {:.3e} |",
+            r.bond_steps_s, r.bond_steps_cpu_s, r.particle_steps_s
+        );
     }
 
     // Relaxation over a synthetic drying.
@@ -181,7 +196,9 @@ fn main() {
         m.extend(synthetic_drying(dims, FORCE_SCALE_N, frames));
         m
     };
-    println!("\n## Relaxation over a synthetic drying (10×10×20, Table 1, force scale {FORCE_SCALE_N:e} N, {frames} keyframes, 1 thread)\n");
+    println!(
+        "\n## Relaxation over a synthetic drying (10×10×20, Table 1, force scale {FORCE_SCALE_N:e} N, {frames} keyframes, 1 thread)\n"
+    );
     let t = Instant::now();
     let (out, summary) = run(msgs, &source(ALUMINA, &[]), 1);
     let wall = t.elapsed().as_secs_f64();
@@ -218,7 +235,9 @@ fn report_relaxation(out: &[Message], summary: &protocol::RunSummary, wall: f64)
     let n = steps.len().max(1);
     steps.sort_unstable();
     let mean = steps.iter().sum::<u64>() as f64 / n as f64;
-    println!("| frames | steps/frame mean | median | max | converged | cracks (n+s) | wall s | s/frame |");
+    println!(
+        "| frames | steps/frame mean | median | max | converged | cracks (n+s) | wall s | s/frame |"
+    );
     println!("|---:|---:|---:|---:|---:|---:|---:|---:|");
     println!(
         "| {} | {:.0} | {} | {} | {} | {}+{} | {:.2} | {:.4} |",

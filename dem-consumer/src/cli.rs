@@ -102,15 +102,10 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
     for t in &targets {
         sinks.push(protocol::transport::open_sink(t)?);
     }
-    let mut source = protocol::transport::open_source(&cli.input)?;
-
-    let summaries: Vec<RunSummary> = if sets.len() == 1 {
-        let mut sink = sinks.pop().expect("one sink");
-        let items = interruptible(source_items(source.as_mut()));
-        vec![replay(items, &sets[0], sink.as_mut(), kernel_threads)]
-    } else {
-        fan_out(source, &sets, sinks, kernel_threads)
-    };
+    let source = protocol::transport::open_source(&cli.input)?;
+    // Also for one set: the reader thread may block in a read of a live
+    // pipe while the replay still notices an interrupt.
+    let summaries = fan_out(source, &sets, sinks, kernel_threads);
     let mut code = 0;
     for (s, target) in summaries.iter().zip(&targets) {
         if s.status != COMPLETE {
@@ -139,24 +134,6 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
         }
     }
     Ok(code)
-}
-
-/// Stop at a SIGINT/SIGTERM between two messages.
-fn interruptible(
-    inner: impl Iterator<Item = Result<Message, String>>,
-) -> impl Iterator<Item = Result<Message, String>> {
-    let mut inner = inner;
-    let mut stopped = false;
-    std::iter::from_fn(move || {
-        if stopped {
-            return None;
-        }
-        if protocol::interrupt::requested() {
-            stopped = true;
-            return Some(Err("interrupted by signal".into()));
-        }
-        inner.next()
-    })
 }
 
 /// What the reader hands each replay.
@@ -195,8 +172,9 @@ fn fan_out(
     sinks: Vec<Box<dyn MessageSink>>,
     kernel_threads: usize,
 ) -> Vec<RunSummary> {
-    let (senders, receivers): (Vec<SyncSender<Item>>, Vec<Receiver<Item>>) =
-        (0..sets.len()).map(|_| sync_channel(FANOUT_CAPACITY)).unzip();
+    let (senders, receivers): (Vec<SyncSender<Item>>, Vec<Receiver<Item>>) = (0..sets.len())
+        .map(|_| sync_channel(FANOUT_CAPACITY))
+        .unzip();
     // The reader is not joined: on an interrupt it may be blocked in a read
     // of stdin, and the process exits once the outputs are final.
     std::thread::Builder::new()

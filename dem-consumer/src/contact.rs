@@ -46,7 +46,11 @@ pub fn coulomb_cap(fs: V3, limit: f64) -> V3 {
     let m2 = dot(fs, fs);
     if m2 > limit * limit {
         let m = m2.sqrt();
-        if limit > 0.0 { scale(fs, limit / m) } else { [0.0; 3] }
+        if limit > 0.0 {
+            scale(fs, limit / m)
+        } else {
+            [0.0; 3]
+        }
     } else {
         fs
     }

@@ -337,7 +337,10 @@ impl Dem {
             return (0.0, 0.0);
         }
         let q = p + self.lattice.strides[d];
-        let du = sub(self.particles.displacement_m[q], self.particles.displacement_m[p]);
+        let du = sub(
+            self.particles.displacement_m[q],
+            self.particles.displacement_m[p],
+        );
         let two_r = 2.0 * self.lattice.radius_m;
         let mut dv = du;
         dv[d] += two_r;
@@ -349,10 +352,11 @@ impl Dem {
         if contact_active {
             f_n += self.params.contact.normal_stiffness_n_m * overlap;
         }
-        if bonded && self.effect_set.model == MODEL_PARALLEL {
-            if let Some(pb) = self.params.parallel {
-                f_n += pb.normal_n_m * overlap;
-            }
+        if bonded
+            && self.effect_set.model == MODEL_PARALLEL
+            && let Some(pb) = self.params.parallel
+        {
+            f_n += pb.normal_n_m * overlap;
         }
         let shear = norm(add(b.contact_shear_n[p], b.bond_shear_n[p]));
         (f_n, shear)

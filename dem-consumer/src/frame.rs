@@ -162,7 +162,10 @@ mod tests {
         )
         .unwrap_err()
         .to_string();
-        assert!(e.contains("frame 7") && e.contains("2 particle forces"), "{e}");
+        assert!(
+            e.contains("frame 7") && e.contains("2 particle forces"),
+            "{e}"
+        );
         let e = apply(
             &frame(ForceUpdate::Sparse {
                 particle: vec![9],

@@ -121,8 +121,9 @@ impl Scratch {
 struct SlotOut {
     /// Total force on the upper particle (−this on the lower).
     force: V3,
-    /// `−R n × F_shear`, on both particles.
-    torque: V3,
+    /// Moments on the lower and the upper particle.
+    moment_lower: V3,
+    moment_upper: V3,
     elastic: f64,
     friction: u64,
     crack: Option<(CrackKind, f64, f64)>,
@@ -149,11 +150,19 @@ struct Hot {
     cb: ContactBond,
     alpha: f64,
     measure: bool,
+    pb_shear_dt: f64,
+    pb_bend_dt: f64,
+    pb_twist_minus_bend_dt: f64,
 }
 
 impl Hot {
     fn new(k: &KernelParams, measure: bool) -> Self {
+        let pb = k.parallel.unwrap_or_default();
+        let dt = k.time_step_s;
         Self {
+            pb_shear_dt: pb.shear_n_m * dt,
+            pb_bend_dt: pb.bending_nm * dt,
+            pb_twist_minus_bend_dt: (pb.twisting_nm - pb.bending_nm) * dt,
             r: k.radius_m,
             two_r: 2.0 * k.radius_m,
             dt: k.time_step_s,
@@ -196,8 +205,8 @@ fn slot<const MODEL: u8, const ROT: bool, const VISC: bool>(
     let overlap = -(2.0 * h.two_r * du[d] + dot(du, du)) * (len * inv);
     let mut vrel = sub(vj, vi);
     if ROT {
-        // Velocity of j's contact point relative to i's.
-        vrel = sub(vrel, scale(cross(add(wi, wj), n), h.r));
+        // Velocity of j's contact point relative to i's: −R (ω_i + ω_j) × n.
+        vrel = sub(vrel, cross(scale(add(wi, wj), h.r), n));
     }
     let vn = dot(vrel, n);
     let vs = sub(vrel, scale(n, vn));
@@ -244,30 +253,32 @@ fn slot<const MODEL: u8, const ROT: bool, const VISC: bool>(
     // Parallel bond.
     let mut fb_n = 0.0;
     let mut fb_s = [0.0; 3];
+    let mut mb = [0.0; 3];
     let mut pb_holds = false;
     if MODEL == MODEL_PARALLEL && bonded {
         let pb = &h.pb;
         // Normal force in total form: the bond was made at zero overlap.
         fb_n = pb.normal_n_m * overlap;
         let old = *st.bond_shear;
-        fb_s = sub(
-            sub(old, scale(n, dot(old, n))),
-            scale(vs, pb.shear_n_m * h.dt),
-        );
-        let mut mb = [0.0; 3];
+        fb_s = sub(sub(old, scale(n, dot(old, n))), scale(vs, h.pb_shear_dt));
+        let mut m_n = 0.0;
+        let mut ms_sq = 0.0;
         if ROT {
+            // ΔM̄ = −Δt (k̄_n I Δω_s + k̄_s J Δω_n)
+            //    = −Δt (k̄_n I Δω + (k̄_s J − k̄_n I)(Δω·n) n).
             let dw = sub(wj, wi);
-            let dwn = scale(n, dot(dw, n));
-            let dws = sub(dw, dwn);
+            let dwn = dot(dw, n);
             mb = sub(
                 *st.bond_moment,
                 add(
-                    scale(dws, pb.bending_nm * h.dt),
-                    scale(dwn, pb.twisting_nm * h.dt),
+                    scale(dw, h.pb_bend_dt),
+                    scale(n, h.pb_twist_minus_bend_dt * dwn),
                 ),
             );
+            m_n = dot(mb, n);
+            ms_sq = dot(mb, mb) - m_n * m_n;
         }
-        if let Some(c) = pb.check(fb_n, fb_s, mb, n) {
+        if let Some(c) = pb.check(fb_n, dot(fb_s, fb_s), m_n, ms_sq) {
             *st.intact = false;
             crack = Some(c);
             fb_n = 0.0;
@@ -280,28 +291,35 @@ fn slot<const MODEL: u8, const ROT: bool, const VISC: bool>(
         *st.bond_moment = mb;
     }
 
+    // Both shear parts lie in the contact plane, so |F|² = F_n² + |F_s|².
     let shear_elastic = add(f_s, fb_s);
-    let elastic = add(scale(n, f_n + fb_n), shear_elastic);
+    let normal_elastic = f_n + fb_n;
     // Only steps that check convergence pay for this root.
-    let elastic_mag = if h.measure { norm(elastic) } else { 0.0 };
-    let mut force = elastic;
+    let elastic_mag = if h.measure {
+        (normal_elastic * normal_elastic + dot(shear_elastic, shear_elastic)).sqrt()
+    } else {
+        0.0
+    };
+    let mut normal_total = normal_elastic;
     let mut shear_total = shear_elastic;
     if VISC {
         let state = (contact_active as usize) | ((pb_holds as usize) << 1);
-        let cn = h.viscous.normal_n_s_m[state];
-        let cs = h.viscous.shear_n_s_m[state];
-        let damp_s = scale(vs, -cs);
-        force = add(force, add(scale(n, -cn * vn), damp_s));
-        shear_total = add(shear_total, damp_s);
+        normal_total -= h.viscous.normal_n_s_m[state] * vn;
+        shear_total = sub(shear_total, scale(vs, h.viscous.shear_n_s_m[state]));
     }
-    let torque = if ROT {
-        scale(cross(n, shear_total), -h.r)
+    let force = add(scale(n, normal_total), shear_total);
+    let (moment_lower, moment_upper) = if ROT {
+        // The shear force acts at the contact point: −R n × F_s on both
+        // balls; the bond moment acts +M̄ on the upper, −M̄ on the lower.
+        let t = scale(cross(shear_total, n), h.r);
+        (sub(t, mb), add(t, mb))
     } else {
-        [0.0; 3]
+        ([0.0; 3], [0.0; 3])
     };
     SlotOut {
         force,
-        torque,
+        moment_lower,
+        moment_upper,
         elastic: elastic_mag,
         friction,
         crack,
@@ -318,7 +336,8 @@ struct DirMut<'a> {
     bond_shear: &'a mut [V3],
     bond_moment: &'a mut [V3],
     force: &'a mut [V3],
-    torque: &'a mut [V3],
+    moment_lower: &'a mut [V3],
+    moment_upper: &'a mut [V3],
 }
 
 impl<'a> DirMut<'a> {
@@ -329,7 +348,8 @@ impl<'a> DirMut<'a> {
             bond_shear: &mut b.bond_shear_n,
             bond_moment: &mut b.bond_moment_nm,
             force: &mut b.force_n,
-            torque: &mut b.torque_nm,
+            moment_lower: &mut b.moment_lower_nm,
+            moment_upper: &mut b.moment_upper_nm,
         }
     }
 
@@ -339,7 +359,8 @@ impl<'a> DirMut<'a> {
         let (c0, c1) = self.bond_shear.split_at_mut(at);
         let (d0, d1) = self.bond_moment.split_at_mut(at);
         let (e0, e1) = self.force.split_at_mut(at);
-        let (f0, f1) = self.torque.split_at_mut(at);
+        let (f0, f1) = self.moment_lower.split_at_mut(at);
+        let (g0, g1) = self.moment_upper.split_at_mut(at);
         (
             Self {
                 intact: a0,
@@ -347,7 +368,8 @@ impl<'a> DirMut<'a> {
                 bond_shear: c0,
                 bond_moment: d0,
                 force: e0,
-                torque: f0,
+                moment_lower: f0,
+                moment_upper: g0,
             },
             Self {
                 intact: a1,
@@ -355,11 +377,13 @@ impl<'a> DirMut<'a> {
                 bond_shear: c1,
                 bond_moment: d1,
                 force: e1,
-                torque: f1,
+                moment_lower: f1,
+                moment_upper: g1,
             },
         )
     }
 
+    #[inline(always)]
     fn state(&mut self, s: usize) -> SlotState<'_> {
         SlotState {
             intact: &mut self.intact[s],
@@ -369,11 +393,20 @@ impl<'a> DirMut<'a> {
         }
     }
 
+    #[inline(always)]
+    fn put<const ROT: bool>(&mut self, s: usize, o: &SlotOut) {
+        self.force[s] = o.force;
+        if ROT {
+            self.moment_lower[s] = o.moment_lower;
+            self.moment_upper[s] = o.moment_upper;
+        }
+    }
+
     fn frozen(self) -> DirRead<'a> {
         DirRead {
             force: self.force,
-            torque: self.torque,
-            bond_moment: self.bond_moment,
+            moment_lower: self.moment_lower,
+            moment_upper: self.moment_upper,
         }
     }
 }
@@ -382,8 +415,8 @@ impl<'a> DirMut<'a> {
 #[derive(Clone, Copy)]
 struct DirRead<'a> {
     force: &'a [V3],
-    torque: &'a [V3],
-    bond_moment: &'a [V3],
+    moment_lower: &'a [V3],
+    moment_upper: &'a [V3],
 }
 
 /// Everything one slab of layers `[k0, k1)` may touch.
@@ -442,46 +475,62 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
                 let (ui, vi, wi) = (s.u[l], s.v[l], s.w[l]);
                 // Own slots.
                 if ix + 1 < px {
+                    let j = l + 1;
                     let o = slot::<MODEL, ROT, VISC>(
-                        h, 0, ui, s.u[l + 1], vi, s.v[l + 1], wi, s.w[l + 1], s.x.state(l),
+                        h,
+                        0,
+                        ui,
+                        s.u[j],
+                        vi,
+                        s.v[j],
+                        wi,
+                        s.w[j],
+                        s.x.state(l),
                     );
                     if let Some(c) = o.crack {
-                        breaks.push(slot_break(0, base + l, c, ui, s.u[l + 1]));
+                        breaks.push(slot_break(0, base + l, c, ui, s.u[j]));
                     }
-                    s.x.force[l] = o.force;
-                    if ROT {
-                        s.x.torque[l] = o.torque;
-                    }
+                    s.x.put::<ROT>(l, &o);
                     sums.force_n[0] += o.elastic;
                     sums.friction += o.friction;
                 }
                 if iy + 1 < py {
                     let j = l + px;
                     let o = slot::<MODEL, ROT, VISC>(
-                        h, 1, ui, s.u[j], vi, s.v[j], wi, s.w[j], s.y.state(l),
+                        h,
+                        1,
+                        ui,
+                        s.u[j],
+                        vi,
+                        s.v[j],
+                        wi,
+                        s.w[j],
+                        s.y.state(l),
                     );
                     if let Some(c) = o.crack {
                         breaks.push(slot_break(1, base + l, c, ui, s.u[j]));
                     }
-                    s.y.force[l] = o.force;
-                    if ROT {
-                        s.y.torque[l] = o.torque;
-                    }
+                    s.y.put::<ROT>(l, &o);
                     sums.force_n[1] += o.elastic;
                     sums.friction += o.friction;
                 }
                 if z_here {
                     let j = l + layer;
                     let o = slot::<MODEL, ROT, VISC>(
-                        h, 2, ui, s.u[j], vi, s.v[j], wi, s.w[j], s.z.state(l),
+                        h,
+                        2,
+                        ui,
+                        s.u[j],
+                        vi,
+                        s.v[j],
+                        wi,
+                        s.w[j],
+                        s.z.state(l),
                     );
                     if let Some(c) = o.crack {
                         breaks.push(slot_break(2, base + l, c, ui, s.u[j]));
                     }
-                    s.z.force[l] = o.force;
-                    if ROT {
-                        s.z.torque[l] = o.torque;
-                    }
+                    s.z.put::<ROT>(l, &o);
                     sums.force_n[2] += o.elastic;
                     sums.friction += o.friction;
                 }
@@ -490,73 +539,55 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
                 let mut f = s.f_ext[l];
                 let mut m = [0.0; 3];
                 if k > 0 {
-                    let (force, torque, moment) = if lk > 0 {
+                    let (force, moment) = if lk > 0 {
                         let q = l - layer;
-                        (s.z.force[q], s.z.torque[q], s.z.bond_moment[q])
+                        (s.z.force[q], s.z.moment_upper[q])
                     } else {
                         let zb = s.z_below.as_ref().expect("boundary below a slab");
-                        (zb.force[l], zb.torque[l], zb.bond_moment[l])
+                        (zb.force[l], zb.moment_upper[l])
                     };
                     f = add(f, force);
                     if ROT {
-                        m = add(m, torque);
-                        if MODEL == MODEL_PARALLEL {
-                            m = add(m, moment);
-                        }
+                        m = add(m, moment);
                     }
                 }
                 if iy > 0 {
                     let q = l - px;
                     f = add(f, s.y.force[q]);
                     if ROT {
-                        m = add(m, s.y.torque[q]);
-                        if MODEL == MODEL_PARALLEL {
-                            m = add(m, s.y.bond_moment[q]);
-                        }
+                        m = add(m, s.y.moment_upper[q]);
                     }
                 }
                 if ix > 0 {
                     let q = l - 1;
                     f = add(f, s.x.force[q]);
                     if ROT {
-                        m = add(m, s.x.torque[q]);
-                        if MODEL == MODEL_PARALLEL {
-                            m = add(m, s.x.bond_moment[q]);
-                        }
+                        m = add(m, s.x.moment_upper[q]);
                     }
                 }
                 if ix + 1 < px {
                     f = sub(f, s.x.force[l]);
                     if ROT {
-                        m = add(m, s.x.torque[l]);
-                        if MODEL == MODEL_PARALLEL {
-                            m = sub(m, s.x.bond_moment[l]);
-                        }
+                        m = add(m, s.x.moment_lower[l]);
                     }
                 }
                 if iy + 1 < py {
                     f = sub(f, s.y.force[l]);
                     if ROT {
-                        m = add(m, s.y.torque[l]);
-                        if MODEL == MODEL_PARALLEL {
-                            m = sub(m, s.y.bond_moment[l]);
-                        }
+                        m = add(m, s.y.moment_lower[l]);
                     }
                 }
                 if k + 1 < dims[2] {
-                    let (force, torque, moment) = if z_here {
-                        (s.z.force[l], s.z.torque[l], s.z.bond_moment[l])
+                    let (force, moment) = if z_here {
+                        (s.z.force[l], s.z.moment_lower[l])
                     } else {
                         let zt = s.z_top.as_ref().expect("boundary on top of a slab");
                         let q = l - lk * layer;
-                        (zt.force[q], zt.torque[q], zt.bond_moment[q])
+                        (zt.force[q], zt.moment_lower[q])
                     };
                     f = sub(f, force);
                     if ROT {
-                        m = add(m, torque);
-                        if MODEL == MODEL_PARALLEL {
-                            m = sub(m, moment);
-                        }
+                        m = add(m, moment);
                     }
                 }
 
@@ -699,10 +730,7 @@ fn boundaries<const MODEL: u8, const ROT: bool, const VISC: bool>(
             if let Some(c) = o.crack {
                 breaks.push(slot_break(2, i, c, ui, uj));
             }
-            zm.force[i] = o.force;
-            if ROT {
-                zm.torque[i] = o.torque;
-            }
+            zm.put::<ROT>(i, &o);
             sum += o.elastic;
             friction += o.friction;
         }

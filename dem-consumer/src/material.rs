@@ -159,6 +159,9 @@ pub struct RelaxationSpec {
     /// Step cap per frame (the paper: 500).
     #[serde(default = "default_max_steps")]
     pub max_steps: u64,
+    /// Evaluate the unbalanced-force ratio every this many steps.
+    #[serde(default = "default_check_interval")]
+    pub check_interval: u64,
     /// Fraction of the critical time step actually used.
     #[serde(default = "default_safety")]
     pub safety_factor: f64,
@@ -173,6 +176,9 @@ fn default_tolerance() -> f64 {
 fn default_max_steps() -> u64 {
     500
 }
+fn default_check_interval() -> u64 {
+    10
+}
 fn default_safety() -> f64 {
     0.8
 }
@@ -186,6 +192,7 @@ impl Default for RelaxationSpec {
             engine: EngineKind::Dynamic,
             tolerance: default_tolerance(),
             max_steps: default_max_steps(),
+            check_interval: default_check_interval(),
             safety_factor: default_safety(),
             mass_scaling: default_mass_scaling(),
         }
@@ -250,6 +257,7 @@ pub struct Material {
     pub rotation: bool,
     pub tolerance: f64,
     pub max_steps: u64,
+    pub check_interval: u64,
     pub safety_factor: f64,
     pub mass_scaling: f64,
     pub snapshot_every_frames: u64,
@@ -281,10 +289,12 @@ impl MaterialSource {
 
     /// Parse TOML text; `default_name` is used when the file has no `name`.
     pub fn parse(path: &str, default_name: &str, text: &str) -> Result<Self, DemError> {
-        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| DemError::Material {
-            path: path.into(),
-            reason: e.to_string(),
-        })?;
+        let table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| DemError::Material {
+                path: path.into(),
+                reason: e.to_string(),
+            })?;
         let name = match table.get("name") {
             Some(toml::Value::String(s)) => s.clone(),
             Some(other) => {
@@ -308,10 +318,12 @@ impl MaterialSource {
     /// Apply `dotted.key=value`; the value is read as a TOML value
     /// (number, bool, string…), or as a bare string if it is not one.
     pub fn set(&mut self, assignment: &str) -> Result<(), DemError> {
-        let (key, value) = assignment.split_once('=').ok_or_else(|| DemError::Material {
-            path: self.path.clone(),
-            reason: format!("override {assignment:?} is not of the form dotted.key=value"),
-        })?;
+        let (key, value) = assignment
+            .split_once('=')
+            .ok_or_else(|| DemError::Material {
+                path: self.path.clone(),
+                reason: format!("override {assignment:?} is not of the form dotted.key=value"),
+            })?;
         self.set_value(key.trim(), value.trim())
     }
 
@@ -342,10 +354,10 @@ impl MaterialSource {
             };
         }
         table.insert(parts[parts.len() - 1].to_string(), parsed.clone());
-        if key == "name" {
-            if let toml::Value::String(s) = parsed {
-                self.name = s;
-            }
+        if key == "name"
+            && let toml::Value::String(s) = parsed
+        {
+            self.name = s;
         }
         // Reject unknown keys and wrong types at once, naming the override.
         self.file().map_err(|e| DemError::Material {
@@ -367,7 +379,13 @@ impl MaterialSource {
 
     /// Validate and resolve against the recording's radius and force scale.
     pub fn resolve(&self, header_radius_m: f64, force_scale_n: f64) -> Result<Material, DemError> {
-        resolve(&self.file()?, &self.name, &self.path, header_radius_m, force_scale_n)
+        resolve(
+            &self.file()?,
+            &self.name,
+            &self.path,
+            header_radius_m,
+            force_scale_n,
+        )
     }
 }
 
@@ -450,7 +468,11 @@ fn resolve(
     )?;
     non_negative(path, "contact.friction", f.contact.friction)?;
     non_negative(path, "damping.ratio", f.damping.ratio)?;
-    let alpha = non_negative(path, "damping.local_coefficient", f.damping.local_coefficient)?;
+    let alpha = non_negative(
+        path,
+        "damping.local_coefficient",
+        f.damping.local_coefficient,
+    )?;
     if alpha >= 1.0 {
         return Err(err(format!(
             "damping.local_coefficient = {alpha} must be below 1"
@@ -492,7 +514,9 @@ fn resolve(
                         "bond.strength_over_force_scale and bond.strength_n are exclusive".into(),
                     ));
                 }
-                (Some(x), None) if b.normal_strength_n.is_none() && b.shear_strength_n.is_none() => {
+                (Some(x), None)
+                    if b.normal_strength_n.is_none() && b.shear_strength_n.is_none() =>
+                {
                     let x = positive(path, "bond.strength_over_force_scale", x)?;
                     let f = positive(path, "recording force_scale_n", force_scale_n)?;
                     (x * f, x * f)
@@ -532,7 +556,9 @@ fn resolve(
                 .radius_ratio
                 .ok_or_else(|| err("bond.radius_ratio is required for parallel bonds".into()))?;
             if !(lambda > 0.0 && lambda <= 1.0) {
-                return Err(err(format!("bond.radius_ratio = {lambda} must be in (0, 1]")));
+                return Err(err(format!(
+                    "bond.radius_ratio = {lambda} must be in (0, 1]"
+                )));
             }
             BondModel::Parallel {
                 normal_stiffness_n_m3: non_negative(path, "bond normal stiffness", kn)?,
@@ -547,6 +573,9 @@ fn resolve(
     non_negative(path, "relaxation.tolerance", r.tolerance)?;
     if r.max_steps == 0 {
         return Err(err("relaxation.max_steps must be at least 1".into()));
+    }
+    if r.check_interval == 0 {
+        return Err(err("relaxation.check_interval must be at least 1".into()));
     }
     let safety = positive(path, "relaxation.safety_factor", r.safety_factor)?;
     if safety > 1.0 {
@@ -569,6 +598,7 @@ fn resolve(
         rotation: f.effects.rotation.unwrap_or(bond.carries_moments()),
         tolerance: r.tolerance,
         max_steps: r.max_steps,
+        check_interval: r.check_interval,
         safety_factor: safety,
         mass_scaling: r.mass_scaling,
         snapshot_every_frames: f.outputs.snapshot_every_frames,
@@ -626,7 +656,9 @@ mod tests {
     #[test]
     fn unknown_keys_and_mismatches_are_clear_errors() {
         let bad = format!("{ALUMINA}\nfoo = 1\n");
-        let e = MaterialSource::parse("a", "x", &bad).unwrap_err().to_string();
+        let e = MaterialSource::parse("a", "x", &bad)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("foo"), "{e}");
         let e = MaterialSource::parse("a", "x", ALUMINA)
             .unwrap()

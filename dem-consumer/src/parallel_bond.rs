@@ -67,26 +67,30 @@ impl ParallelBond {
         (sigma, tau)
     }
 
-    /// The crack the state `(f_n, f_s, m)` causes, if any, with the
-    /// stresses `(σ, τ)`. The test needs no square root or division unless
-    /// the bond breaks: `σ ≥ σ̄_c ⇔ |M_s| R̄/I ≥ σ̄_c + F_n/A`, compared
-    /// squared (same for τ). This is the hot path of the kernel.
+    /// The crack the state causes, if any, with the stresses `(σ, τ)`:
+    /// normal force `f_n`, squared shear force `fs_sq`, twisting moment
+    /// `m_n`, squared bending moment `ms_sq`. No root or division unless the
+    /// bond breaks: `σ ≥ σ̄_c ⇔ |M_s| R̄/I ≥ σ̄_c + F_n/A`, compared squared
+    /// (same for τ). This is the hot path of the kernel.
     #[inline(always)]
-    pub fn check(&self, f_n: f64, f_s: V3, m: V3, n: V3) -> Option<(CrackKind, f64, f64)> {
-        let m_n = dot(m, n);
-        let m_s = sub(m, scale(n, m_n));
+    pub fn check(
+        &self,
+        f_n: f64,
+        fs_sq: f64,
+        m_n: f64,
+        ms_sq: f64,
+    ) -> Option<(CrackKind, f64, f64)> {
         let k_i = self.radius_m / self.inertia_m4;
         let k_j = self.radius_m / self.polar_m4;
-        // σ̄_c + F_n/A and the bending part, squared.
-        let sigma_room = self.normal_strength_pa + f_n / self.area_m2;
-        let bend_sq = dot(m_s, m_s) * k_i * k_i;
-        let normal = sigma_room <= 0.0 || bend_sq >= sigma_room * sigma_room;
-        // τ̄_c − |M_n| R̄/J and the shear-force part, squared.
+        let inv_a = 1.0 / self.area_m2;
+        let sigma_room = self.normal_strength_pa + f_n * inv_a;
+        let normal = sigma_room <= 0.0 || ms_sq * (k_i * k_i) >= sigma_room * sigma_room;
         let tau_room = self.shear_strength_pa - m_n.abs() * k_j;
-        let shear_sq = dot(f_s, f_s) / (self.area_m2 * self.area_m2);
-        let shear = tau_room <= 0.0 || shear_sq >= tau_room * tau_room;
+        let shear = tau_room <= 0.0 || fs_sq * (inv_a * inv_a) >= tau_room * tau_room;
         if normal || shear {
-            let (sigma, tau) = self.stresses(f_n, f_s, m, n);
+            let m_s = ms_sq.max(0.0).sqrt();
+            let sigma = -f_n * inv_a + m_s * k_i;
+            let tau = fs_sq.sqrt() * inv_a + m_n.abs() * k_j;
             self.crack(sigma, tau).map(|k| (k, sigma, tau))
         } else {
             None

@@ -69,11 +69,15 @@ pub trait Relaxation {
 }
 
 /// Damped explicit dynamic relaxation: step until the ratio is below the
-/// tolerance or the step cap is reached (the paper: 500 steps).
+/// tolerance or the step cap is reached (the paper: 500 steps). The ratio
+/// is evaluated every `check_interval` steps and at the cap (its sums cost
+/// two square roots per pair and particle, ~5–10 % of a step); a frame
+/// therefore stops at a multiple of the interval or at the cap.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DynamicRelaxation {
     pub tolerance: f64,
     pub max_steps: u64,
+    pub check_interval: u64,
 }
 
 impl Relaxation for DynamicRelaxation {
@@ -90,17 +94,21 @@ impl Relaxation for DynamicRelaxation {
         let mut ratio = f64::INFINITY;
         let mut converged = false;
         let mut broken = 0u32;
+        let every = self.check_interval.max(1);
         while steps < self.max_steps {
-            let sums = dem.step();
+            let measure = (steps + 1).is_multiple_of(every) || steps + 1 == self.max_steps;
+            let sums = dem.step_with(measure);
             for (id, b) in &dem.breaks {
                 on_break(*id, b, steps);
             }
             broken += sums.breaks as u32;
             steps += 1;
-            ratio = dem.ratio(&sums);
-            if ratio < self.tolerance {
-                converged = true;
-                break;
+            if measure {
+                ratio = dem.ratio(&sums);
+                if ratio < self.tolerance {
+                    converged = true;
+                    break;
+                }
             }
         }
         RelaxOutcome {
@@ -127,6 +135,7 @@ impl Engine {
             EngineKind::Dynamic => Engine::Dynamic(DynamicRelaxation {
                 tolerance: m.tolerance,
                 max_steps: m.max_steps,
+                check_interval: m.check_interval,
             }),
         }
     }

@@ -84,7 +84,9 @@ pub fn replay(
         let result: Result<(), DemError> = match msg {
             Message::Header(h) => {
                 if header_seen {
-                    Err(DemError::Recording("a second header in one recording".into()))
+                    Err(DemError::Recording(
+                        "a second header in one recording".into(),
+                    ))
                 } else {
                     header_seen = true;
                     sink.write(&Message::Header(h.clone()))
@@ -115,13 +117,13 @@ pub fn replay(
         status = Some("the recording has no header".into());
     }
     let mut status = status.unwrap_or_else(|| COMPLETE.to_string());
-    if let Some(r) = run.as_mut() {
-        if r.dem.material.snapshot_last && r.last_seq.is_some() && r.last_snapshot_seq != r.last_seq
-        {
-            if let Err(e) = r.snapshot(sink) {
-                status = format!("{status}; output error: {e}");
-            }
-        }
+    if let Some(r) = run.as_mut()
+        && r.dem.material.snapshot_last
+        && r.last_seq.is_some()
+        && r.last_snapshot_seq != r.last_seq
+        && let Err(e) = r.snapshot(sink)
+    {
+        status = format!("{status}; output error: {e}");
     }
     let summary = summary(run.as_ref(), material, &status, t0);
     if let Err(e) = sink.write(&Message::Summary(summary.clone())) {
@@ -153,13 +155,13 @@ fn start(h: &RecordingHeader, src: &MaterialSource, threads: usize) -> Result<Ru
 
 impl Running {
     fn frame(&mut self, f: &ForceFrame, sink: &mut dyn MessageSink) -> Result<(), DemError> {
-        if let Some(last) = self.last_seq {
-            if f.seq != last + 1 {
-                return Err(DemError::BadFrame {
-                    frame: f.seq,
-                    reason: format!("follows frame {last}: frames are missing or out of order"),
-                });
-            }
+        if let Some(last) = self.last_seq
+            && f.seq != last + 1
+        {
+            return Err(DemError::BadFrame {
+                frame: f.seq,
+                reason: format!("follows frame {last}: frames are missing or out of order"),
+            });
         }
         if !(f.time_s.is_finite() && f.saturation.is_finite()) {
             return Err(DemError::BadFrame {
@@ -201,10 +203,10 @@ impl Running {
                 normal_stress_pa: b.normal_stress_pa,
                 shear_stress_pa: b.shear_stress_pa,
             };
-            if write_error.is_none() {
-                if let Err(e) = sink.write(&Message::BondBreak(rec)) {
-                    write_error = Some(e);
-                }
+            if write_error.is_none()
+                && let Err(e) = sink.write(&Message::BondBreak(rec))
+            {
+                write_error = Some(e);
             }
         };
         let out = self.engine.relax(&mut self.dem, &mut on_break);
@@ -237,7 +239,7 @@ impl Running {
             total: normal + shear,
         }))?;
         let every = self.dem.material.snapshot_every_frames;
-        if every > 0 && f.seq % every == 0 {
+        if every > 0 && f.seq.is_multiple_of(every) {
             self.snapshot(sink)?;
         }
         Ok(())

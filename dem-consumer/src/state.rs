@@ -62,9 +62,11 @@ pub struct BondDir {
     pub bond_moment_nm: Vec<V3>,
     /// Output of the last interaction pass: total force on the upper particle.
     pub force_n: Vec<V3>,
-    /// Output: moment of the shear force about each centre, `−R n × F_s`,
-    /// the same for both particles.
-    pub torque_nm: Vec<V3>,
+    /// Output: total moment on the lower particle (shear force about its
+    /// centre `−R n × F_s`, minus the bond moment) [N m].
+    pub moment_lower_nm: Vec<V3>,
+    /// Output: total moment on the upper particle (`−R n × F_s` + bond moment).
+    pub moment_upper_nm: Vec<V3>,
 }
 
 #[derive(Debug, Clone)]
@@ -89,7 +91,8 @@ impl Bonds {
                 bond_shear_n: vec![[0.0; 3]; n],
                 bond_moment_nm: vec![[0.0; 3]; n],
                 force_n: vec![[0.0; 3]; n],
-                torque_nm: vec![[0.0; 3]; n],
+                moment_lower_nm: vec![[0.0; 3]; n],
+                moment_upper_nm: vec![[0.0; 3]; n],
             }
         };
         Self {

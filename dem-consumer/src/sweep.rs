@@ -90,12 +90,9 @@ mod tests {
 
     #[test]
     fn sweep_names_and_values() {
-        let base = MaterialSource::parse(
-            "a",
-            "x",
-            include_str!("../../materials/stiff-alumina.toml"),
-        )
-        .unwrap();
+        let base =
+            MaterialSource::parse("a", "x", include_str!("../../materials/stiff-alumina.toml"))
+                .unwrap();
         let s = Sweep::parse("bond.strength_pa=4e3,8e3,1.6e4,2e4").unwrap();
         let sets = expand(&[base], &[s]).unwrap();
         let names: Vec<_> = sets.iter().map(|m| file_name(&m.name)).collect();

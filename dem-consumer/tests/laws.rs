@@ -17,6 +17,7 @@ fn relax_tight(dem: &mut Dem, tolerance: f64, max_steps: u64) -> (bool, Vec<(u32
     let mut e = DynamicRelaxation {
         tolerance,
         max_steps,
+        check_interval: 1,
     };
     let out = e.relax(dem, &mut |id, b, _| breaks.push((id, *b)));
     (out.converged, breaks)
@@ -93,8 +94,16 @@ fn bent_bond_carries_kn_i_theta_and_twisted_bond_ks_j_theta() {
     // bending moment M̄ = k̄_n I θ; about the bond axis, M̄ = k̄_s J θ.
     // Equal and opposite spins produce no shear at the contact point.
     for (axis, stiffness_n_m3, inertia) in [
-        (1usize, 8e14, std::f64::consts::PI * (0.5858 * R).powi(4) / 4.0),
-        (0usize, 8e14, std::f64::consts::PI * (0.5858 * R).powi(4) / 2.0),
+        (
+            1usize,
+            8e14,
+            std::f64::consts::PI * (0.5858 * R).powi(4) / 4.0,
+        ),
+        (
+            0usize,
+            8e14,
+            std::f64::consts::PI * (0.5858 * R).powi(4) / 2.0,
+        ),
     ] {
         let mut dem = dem([2, 1, 1], ALUMINA, &["damping.kind=none"], 1.0);
         let dt = dem.time_step_s();
@@ -157,7 +166,10 @@ fn cubic_contact_lattice_has_youngs_modulus_kn_over_4r() {
     // with k_n the per-ball stiffness (contact stiffness k_n/2).
     let e = young_modulus([3, 3, 6], CONTACTS, &[]);
     let expected = 10.0 / (4.0 * R);
-    assert!((e / expected - 1.0).abs() < 0.01, "E = {e}, expected {expected}");
+    assert!(
+        (e / expected - 1.0).abs() < 0.01,
+        "E = {e}, expected {expected}"
+    );
 }
 
 #[test]
@@ -170,7 +182,10 @@ fn parallel_bonds_add_their_stiffness_to_the_modulus() {
     let set = format!("bond.stiffness_n_m3={kbar:e}");
     let e = young_modulus([3, 3, 6], ALUMINA, &[&set, "bond.strength_pa=1e12"]);
     let expected = (1.5e4 + kbar * area) / (2.0 * R);
-    assert!((e / expected - 1.0).abs() < 0.01, "E = {e}, expected {expected}");
+    assert!(
+        (e / expected - 1.0).abs() < 0.01,
+        "E = {e}, expected {expected}"
+    );
 }
 
 #[test]
@@ -178,7 +193,12 @@ fn undamped_oscillator_keeps_its_period_and_energy() {
     // Law: two masses m on a spring K (a contact bond: K = k_n/2) oscillate
     // with period 2π√(m_eff/K), m_eff = m/2, and conserve energy; leapfrog
     // keeps both to O((ωΔt)²).
-    let mut dem = dem([2, 1, 1], GEL, &["damping.kind=none", "bond.strength_over_force_scale=1e9"], 1.0);
+    let mut dem = dem(
+        [2, 1, 1],
+        GEL,
+        &["damping.kind=none", "bond.strength_over_force_scale=1e9"],
+        1.0,
+    );
     let m = dem.mass_kg;
     let k = 5.0;
     let omega = (k / (m / 2.0)).sqrt();
@@ -214,8 +234,7 @@ fn undamped_oscillator_keeps_its_period_and_energy() {
         prev_x = x;
     }
     assert!(crossings.len() >= 1000, "{} crossings", crossings.len());
-    let measured =
-        (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
+    let measured = (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
     assert!(
         (measured / period - 1.0).abs() < 1e-6,
         "period {measured} vs {period}"
@@ -284,7 +303,10 @@ fn critical_time_step_survives_spin_with_contact_damping() {
         let mut dem = dem(
             [3, 3, 3],
             GEL,
-            &["effects.rotation=true", "bond.strength_over_force_scale=1e9"],
+            &[
+                "effects.rotation=true",
+                "bond.strength_over_force_scale=1e9",
+            ],
             1.0,
         );
         let m = dem.mass_kg;
@@ -301,13 +323,22 @@ fn critical_time_step_survives_spin_with_contact_damping() {
         for _ in 0..3000 {
             dem.step();
         }
-        (dem.kinetic_energy_j() / e0, dem.time_step_s() / (m / k).sqrt())
+        (
+            dem.kinetic_energy_j() / e0,
+            dem.time_step_s() / (m / k).sqrt(),
+        )
     };
     let (blow, _) = spin(Some(0.2));
-    assert!(!(blow < 1e3), "0.2√(m/k) should blow up (energy ratio {blow})");
+    assert!(
+        blow.is_nan() || blow >= 1e3,
+        "0.2√(m/k) should blow up (energy ratio {blow})"
+    );
     let (half, _) = spin(Some(0.1));
     assert!(half < 1.0, "0.1√(m/k) should be stable ({half})");
     let (auto, factor) = spin(None);
-    assert!(auto < 1.0, "automatic step {factor}√(m/k) unstable ({auto})");
+    assert!(
+        auto < 1.0,
+        "automatic step {factor}√(m/k) unstable ({auto})"
+    );
     assert!(factor < 0.2);
 }

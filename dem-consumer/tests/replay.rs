@@ -57,6 +57,7 @@ fn saturated_frame_compresses_mirror_symmetrically() {
     let mut e = dem_consumer::relax::DynamicRelaxation {
         tolerance: 1e-6,
         max_steps: 20_000,
+        check_interval: 1,
     };
     let mut breaks = 0;
     dem_consumer::relax::Relaxation::relax(&mut e, &mut d, &mut |_, _, _| breaks += 1);
@@ -91,7 +92,15 @@ fn drying_input(dims: [usize; 3], f: f64, frames: u64) -> Vec<Message> {
 
 fn records(out: &[Message]) -> Vec<Message> {
     out.iter()
-        .filter(|m| matches!(m, Message::BondBreak(_) | Message::Equilibrium(_) | Message::CrackCounts(_) | Message::ContactForces(_)))
+        .filter(|m| {
+            matches!(
+                m,
+                Message::BondBreak(_)
+                    | Message::Equilibrium(_)
+                    | Message::CrackCounts(_)
+                    | Message::ContactForces(_)
+            )
+        })
         .cloned()
         .collect()
 }
@@ -101,11 +110,14 @@ fn one_and_two_threads_give_bit_identical_records() {
     // Law (determinism): the gather formulation and the fixed-order
     // reductions make the result independent of the thread count. 10×10×20
     // has two kernel chunks, so two threads really split the work.
-    let input = drying_input([10, 10, 20], 3e-9, 6);
+    let input = drying_input([10, 10, 20], 1e-8, 6);
     let mat = source(ALUMINA, &["outputs.snapshot_every_frames=3"]);
     let (a, sa) = run(input.clone(), &mat, 1);
     let (b, sb) = run(input.clone(), &mat, 2);
-    assert!(sa.cracks_normal + sa.cracks_shear > 0, "the test needs cracks");
+    assert!(
+        sa.cracks_normal + sa.cracks_shear > 0,
+        "the test needs cracks"
+    );
     assert_eq!(records(&a), records(&b));
     assert_eq!(
         (sa.cracks_normal, sa.cracks_shear, sa.dem_steps_total),
@@ -125,7 +137,9 @@ fn sparse_frames_replay_like_keyframes() {
     let mut sparse = vec![key[0].clone()];
     let mut last: Option<Vec<[f64; 3]>> = None;
     for m in &key[1..] {
-        let Message::Forces(f) = m else { unreachable!() };
+        let Message::Forces(f) = m else {
+            unreachable!()
+        };
         let ForceUpdate::Keyframe { force_n } = &f.forces else {
             unreachable!()
         };
@@ -261,22 +275,38 @@ fn bad_input_ends_the_run_with_a_clear_status_and_keeps_the_records() {
         };
     }
     let (out, s) = run(input, &mat, 1);
-    assert!(s.status.contains("frame 2") && s.status.contains("27 particles"), "{}", s.status);
+    assert!(
+        s.status.contains("frame 2") && s.status.contains("27 particles"),
+        "{}",
+        s.status
+    );
     assert_eq!(s.frames, 2);
-    assert_eq!(out.iter().filter(|m| matches!(m, Message::Equilibrium(_))).count(), 2);
+    assert_eq!(
+        out.iter()
+            .filter(|m| matches!(m, Message::Equilibrium(_)))
+            .count(),
+        2
+    );
     assert!(matches!(out.last(), Some(Message::Summary(_))));
     // NaN force: names frame and particle.
     let mut input = zero_frames([3, 3, 3], 2);
-    if let Message::Forces(f) = &mut input[2] {
-        if let ForceUpdate::Keyframe { force_n } = &mut f.forces {
-            force_n[13] = [0.0, f64::INFINITY, 0.0];
-        }
+    if let Message::Forces(f) = &mut input[2]
+        && let ForceUpdate::Keyframe { force_n } = &mut f.forces
+    {
+        force_n[13] = [0.0, f64::INFINITY, 0.0];
     }
     let (_, s) = run(input, &mat, 1);
-    assert!(s.status.contains("frame 1") && s.status.contains("particle 13"), "{}", s.status);
+    assert!(
+        s.status.contains("frame 1") && s.status.contains("particle 13"),
+        "{}",
+        s.status
+    );
     // Truncated recording: what is complete is processed, then the reason.
-    let mut items: Vec<Result<Message, String>> = zero_frames([3, 3, 3], 3).into_iter().map(Ok).collect();
-    items.push(Err("input error: recording truncated after message 4".into()));
+    let mut items: Vec<Result<Message, String>> =
+        zero_frames([3, 3, 3], 3).into_iter().map(Ok).collect();
+    items.push(Err(
+        "input error: recording truncated after message 4".into()
+    ));
     let (_, s) = run_items(items, &mat, 1);
     assert_eq!(s.frames, 3);
     assert!(s.status.contains("truncated"), "{}", s.status);
@@ -299,11 +329,19 @@ fn bad_input_ends_the_run_with_a_clear_status_and_keeps_the_records() {
     let mut input = zero_frames([3, 3, 3], 3);
     input.remove(2);
     let (_, s) = run(input, &mat, 1);
-    assert!(s.status.contains("frame 2") && s.status.contains("missing"), "{}", s.status);
+    assert!(
+        s.status.contains("frame 2") && s.status.contains("missing"),
+        "{}",
+        s.status
+    );
     let mut input = zero_frames([3, 3, 3], 1);
     input.remove(0);
     let (_, s) = run(input, &mat, 1);
-    assert!(s.status.contains("before the recording header"), "{}", s.status);
+    assert!(
+        s.status.contains("before the recording header"),
+        "{}",
+        s.status
+    );
     let (_, s) = run(Vec::new(), &mat, 1);
     assert!(s.status.contains("no header"), "{}", s.status);
 }
@@ -318,9 +356,22 @@ fn soft_gel_shrinks_and_springs_back_without_cracks() {
     let np = 250;
     let loaded = capillary_forces(dims, f, &|_| 1.0);
     let mut input = vec![Message::Header(header([10, 5, 5], f))];
-    input.push(Message::Forces(frame(0, DryingPeriod::First, ForceUpdate::Keyframe { force_n: loaded })));
-    input.push(Message::Forces(frame(1, DryingPeriod::Second, ForceUpdate::Keyframe { force_n: vec![[0.0; 3]; np] })));
-    let mat = source(GEL, &["relaxation.max_steps=20000", "relaxation.tolerance=1e-6"]);
+    input.push(Message::Forces(frame(
+        0,
+        DryingPeriod::First,
+        ForceUpdate::Keyframe { force_n: loaded },
+    )));
+    input.push(Message::Forces(frame(
+        1,
+        DryingPeriod::Second,
+        ForceUpdate::Keyframe {
+            force_n: vec![[0.0; 3]; np],
+        },
+    )));
+    let mat = source(
+        GEL,
+        &["relaxation.max_steps=20000", "relaxation.tolerance=1e-6"],
+    );
     let (out, s) = run(input, &mat, 1);
     assert_eq!(s.status, "complete");
     assert_eq!(s.cracks_normal + s.cracks_shear, 0);
@@ -331,12 +382,23 @@ fn soft_gel_shrinks_and_springs_back_without_cracks() {
             _ => None,
         })
         .collect();
-    let snap = out.iter().find_map(|m| match m {
-        Message::ContactForces(s) => Some(s.clone()),
-        _ => None,
-    }).unwrap();
+    let snap = out
+        .iter()
+        .find_map(|m| match m {
+            Message::ContactForces(s) => Some(s.clone()),
+            _ => None,
+        })
+        .unwrap();
     assert!(reports[0].max_displacement_m > 1e-12);
     // Released: back to the start (elastic), to the relaxation tolerance.
-    let back = snap.displacement_m.iter().map(|u| (u[0]*u[0]+u[1]*u[1]+u[2]*u[2]).sqrt()).fold(0.0, f64::max);
-    assert!(back < 1e-2 * reports[0].max_displacement_m, "{back} vs {}", reports[0].max_displacement_m);
+    let back = snap
+        .displacement_m
+        .iter()
+        .map(|u| (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt())
+        .fold(0.0, f64::max);
+    assert!(
+        back < 1e-2 * reports[0].max_displacement_m,
+        "{back} vs {}",
+        reports[0].max_displacement_m
+    );
 }

@@ -5,7 +5,9 @@
 //! numbering), [`phase`] (where the liquid is, flux split), [`vapour`]
 //! (Eq. 1 on the gas domain), [`clusters`] (liquid connectivity),
 //! [`regime`] (how evaporation is taken out of the liquid), [`forces`]
-//! (Eq. 11), [`frames`] (what is written when), [`run`] (the event loop).
+//! (Eq. 11), [`simulation`] (the event loop, one emptying per step),
+//! [`frames`] (what is written when), [`run`] (a recording: header, frames,
+//! end record), [`sink`] (in-memory and null sinks).
 
 pub mod clusters;
 pub mod error;
@@ -16,8 +18,11 @@ pub mod phase;
 pub mod regime;
 pub mod run;
 pub mod scene;
+pub mod simulation;
+pub mod sink;
 pub mod vapour;
 
 pub use error::Error;
 pub use run::{Observer, Progress, Silent, run};
 pub use scene::Scene;
+pub use simulation::Simulation;

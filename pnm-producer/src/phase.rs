@@ -91,8 +91,8 @@ pub struct Phase {
     pub wet_surface_throats: usize,
     /// Vapour flux leaving each meniscus node [kg/s] (valid for menisci).
     pub node_flux_kg_s: Vec<f64>,
-    /// Flux share of each meniscus throat [kg/s] (valid for meniscus throats).
-    pub throat_flux_kg_s: Vec<f64>,
+    /// Σ r² over the liquid throats of each meniscus node.
+    weight_sum: Vec<f64>,
     first_surface: usize,
     /// Split weights r² (the π cancels).
     weight: Vec<f64>,
@@ -152,7 +152,7 @@ impl Phase {
             liquid_throats: net.throat_count,
             wet_surface_throats: net.surface_throat_count(),
             node_flux_kg_s: vec![0.0; net.node_count],
-            throat_flux_kg_s: vec![0.0; net.throat_count],
+            weight_sum: vec![0.0; net.node_count],
             first_surface: net.first_surface_throat(),
             weight: net.throat_radius_m.iter().map(|r| r * r).collect(),
         }
@@ -223,39 +223,63 @@ impl Phase {
         }
     }
 
-    /// Evaporation of every meniscus node from the vapour field `u`
-    /// (Φ − Φ*, zero off the unknowns) and its split among liquid throats.
-    /// Returns the total evaporation rate [kg/s].
-    pub fn compute_fluxes(&mut self, net: &Network, u: &[f64], u_far: f64) -> f64 {
-        for &t in self.meniscus_throats.as_slice() {
-            self.throat_flux_kg_s[t as usize] = 0.0;
-        }
-        let mut total = 0.0;
-        for &n in self.menisci.as_slice() {
-            let n = n as usize;
-            // Neighbours across liquid throats and other menisci sit at
-            // Φ* (u = 0), so summing over every link is exact.
-            let mut q = net.far_conductance[n] * u_far;
-            let mut wsum = 0.0;
-            for k in net.neighbours(n) {
-                q += net.adj_conductance[k] * u[net.adj_node[k] as usize];
-                let s = net.adj_throat[k];
-                if s != NO_THROAT && self.wet[s as usize] {
-                    wsum += self.weight[s as usize];
-                }
+    /// Updates the vapour flux leaving meniscus nodes from the field `u`
+    /// (Φ − Φ*, zero off the unknowns): every meniscus after a re-solve
+    /// (`all`), otherwise only `nodes`, the ends of throats that just
+    /// emptied (nothing else changes without a re-solve). Returns the total
+    /// evaporation rate [kg/s].
+    pub fn refresh_fluxes(
+        &mut self,
+        net: &Network,
+        u: &[f64],
+        u_far: f64,
+        all: bool,
+        nodes: &[u32],
+    ) -> f64 {
+        if all {
+            for i in 0..self.menisci.len() {
+                let n = self.menisci.as_slice()[i] as usize;
+                self.update_node(net, u, u_far, n);
             }
-            self.node_flux_kg_s[n] = q;
-            total += q;
-            if wsum > 0.0 {
-                let per_weight = q / wsum;
-                for k in net.neighbours(n) {
-                    let s = net.adj_throat[k];
-                    if s != NO_THROAT && self.wet[s as usize] {
-                        self.throat_flux_kg_s[s as usize] += per_weight * self.weight[s as usize];
-                    }
+        } else {
+            for &n in nodes {
+                if self.state[n as usize] == NodeState::Meniscus {
+                    self.update_node(net, u, u_far, n as usize);
                 }
             }
         }
-        total
+        self.menisci
+            .as_slice()
+            .iter()
+            .map(|&n| self.node_flux_kg_s[n as usize])
+            .sum()
+    }
+
+    fn update_node(&mut self, net: &Network, u: &[f64], u_far: f64, n: usize) {
+        // Neighbours across liquid throats and other menisci sit at Φ*
+        // (u = 0), so summing over every link is exact.
+        let mut q = net.far_conductance[n] * u_far;
+        let mut wsum = 0.0;
+        for k in net.neighbours(n) {
+            q += net.adj_conductance[k] * u[net.adj_node[k] as usize];
+            let s = net.adj_throat[k];
+            if s != NO_THROAT && self.wet[s as usize] {
+                wsum += self.weight[s as usize];
+            }
+        }
+        self.node_flux_kg_s[n] = q;
+        self.weight_sum[n] = wsum;
+    }
+
+    /// Flux share of a meniscus throat [kg/s]: from each of its meniscus
+    /// ends, that node's flux times r²/Σr² over the node's liquid throats.
+    pub fn throat_flux(&self, net: &Network, t: usize) -> f64 {
+        let w = self.weight[t];
+        net.throat_nodes[t]
+            .iter()
+            .map(|&n| n as usize)
+            .filter(|&n| self.state[n] == NodeState::Meniscus)
+            .map(|n| self.node_flux_kg_s[n] * w / self.weight_sum[n])
+            .sum()
     }
 }

@@ -1,37 +1,24 @@
-//! The event loop: from the saturated network to the dry one, one emptying
-//! at a time, writing header, frames and the end record to a sink.
-//!
-//! Between events every rate is constant (quasi-steady vapour field, fixed
-//! topology), so the step to the next event is exact: Δt = min over the
-//! draining throats of (liquid left)/(rate). Every draining throat loses
-//! rate·Δt; throats left with less than 1e-12 of their content empty in the
-//! same event (simultaneous emptying, e.g. std = 0). The mass of each throat
-//! is tracked individually, so the liquid lost equals the integral of the
-//! evaporation rate up to round-off.
+//! A recording: header, frames as the [`Simulation`] steps from wet to dry,
+//! and the end record with per-effect work counters, written to a sink.
 
 use std::time::Instant;
 
 use protocol::{
     DryingEnd, DryingPeriod, DryingStats, EffectCounter, ForceFrame, INCIDENCE_CONVENTION,
-    Message, MessageSink, PROTOCOL_VERSION, PeriodTracker, RecordingHeader,
+    Message, MessageSink, PROTOCOL_VERSION, RecordingHeader,
 };
 
 use crate::error::Error;
 use crate::frames::{ForceTracker, FramePolicy};
-use crate::network::Network;
-use crate::phase::{Emptied, Phase};
-use crate::regime::{self, CLUSTER_LABELLING, Regime};
+use crate::regime::CLUSTER_LABELLING;
 use crate::scene::Scene;
-use crate::vapour::VapourField;
+use crate::simulation::Simulation;
 
 /// Names of the drying-side effects reported in `DryingEnd.effects`.
 pub const VAPOUR_SOLVE: &str = "vapour_solve";
 pub const FORCE_FRAMES: &str = "force_frames";
 
-/// Relative content below which a draining throat counts as empty.
-const EMPTY_FRACTION: f64 = 1e-12;
-
-/// What the loop reports as it goes (the binary draws a progress bar).
+/// What the loop reports after each event (the binary draws a progress bar).
 #[derive(Debug, Clone)]
 pub struct Progress {
     pub events: u64,
@@ -56,30 +43,20 @@ pub trait Observer {
 pub struct Silent;
 impl Observer for Silent {}
 
-/// Everything the loop works on.
-struct Drying<'a> {
+/// The simulation plus what is needed to write it out.
+struct Recorder<'a> {
     scene: &'a Scene,
-    net: Network,
-    phase: Phase,
-    vapour: VapourField,
-    regime: Box<dyn Regime>,
+    sim: Simulation,
     forces: Option<ForceTracker>,
     policy: FramePolicy,
-    periods: PeriodTracker,
-    period: DryingPeriod,
-    rates: Vec<(u32, f64)>,
-    rate_kg_s: f64,
-    initial_rate_kg_s: f64,
-    time_s: f64,
-    events: u64,
     frames: u64,
-    remaining_kg: f64,
 }
 
-/// Runs a validated scene to the dry state (or until the observer asks to
-/// stop), writing the recording to `sink`; returns the end record, also
-/// written as the last message. The sink is finished in every case where
-/// it still accepts writes.
+/// Runs a scene to the dry state (or until the observer asks to stop),
+/// writing the recording to `sink`; returns the end record, which is also
+/// the last message. Bad input is refused before anything is written. If
+/// the physics fails midway, the recording is still closed (end record
+/// with the reason, sink finished) before the error is returned.
 pub fn run(
     scene: &Scene,
     sink: &mut dyn MessageSink,
@@ -87,11 +64,26 @@ pub fn run(
 ) -> Result<DryingEnd, Error> {
     let wall = Instant::now();
     scene.validate()?;
-    let mut d = Drying::prepare(scene)?;
-    sink.write(&Message::Header(d.header()))?;
-    match d.drive(sink, observer) {
+    let sim = Simulation::new(scene)?;
+    let scale = scene
+        .forces
+        .scale_n
+        .unwrap_or_else(|| scene.default_force_scale_n(sim.net.mean_radius_m()));
+    let forces = scene
+        .output
+        .forces
+        .then(|| ForceTracker::new(&sim.net, &sim.phase, scale));
+    let mut rec = Recorder {
+        scene,
+        policy: FramePolicy::new(&scene.frames),
+        sim,
+        forces,
+        frames: 0,
+    };
+    sink.write(&Message::Header(rec.header(scale)))?;
+    match rec.drive(sink, observer) {
         Ok(status) => {
-            let end = d.end(status, wall.elapsed().as_secs_f64());
+            let end = rec.end(status, wall.elapsed().as_secs_f64());
             sink.write(&Message::DryingEnd(end.clone()))?;
             sink.finish()?;
             Ok(end)
@@ -99,8 +91,7 @@ pub fn run(
         // The sink itself failed: nothing more can be written to it.
         Err(e @ Error::Protocol(_)) => Err(e),
         Err(e) => {
-            // Keep what was computed: close the recording with the reason.
-            let end = d.end(format!("failed: {e}"), wall.elapsed().as_secs_f64());
+            let end = rec.end(format!("failed: {e}"), wall.elapsed().as_secs_f64());
             let _ = sink.write(&Message::DryingEnd(end));
             let _ = sink.finish();
             Err(e)
@@ -108,66 +99,9 @@ pub fn run(
     }
 }
 
-impl<'a> Drying<'a> {
-    /// Builds network, phase, initial vapour field and regime: everything
-    /// that can fail on input fails here, before anything is written.
-    fn prepare(scene: &'a Scene) -> Result<Self, Error> {
-        let net = Network::build(scene)?;
-        let phase = Phase::saturated(&net, scene.water.density_kg_m3);
-        let vapour = VapourField::new(&net, scene, &phase)?;
-        let regime = regime::build(scene.liquid.regime, &net, &phase);
-        let scale = scene
-            .forces
-            .scale_n
-            .unwrap_or_else(|| scene.default_force_scale_n(net.mean_radius_m()));
-        let forces = scene
-            .output
-            .forces
-            .then(|| ForceTracker::new(&net, &phase, scale));
-        let remaining_kg = phase.initial_mass_kg;
-        let mut d = Self {
-            scene,
-            policy: FramePolicy::new(&scene.frames),
-            net,
-            phase,
-            vapour,
-            regime,
-            forces,
-            periods: PeriodTracker::new(),
-            period: DryingPeriod::First,
-            rates: Vec::new(),
-            rate_kg_s: 0.0,
-            initial_rate_kg_s: 0.0,
-            time_s: 0.0,
-            events: 0,
-            frames: 0,
-            remaining_kg,
-        };
-        d.update_rates();
-        d.initial_rate_kg_s = d.rate_kg_s;
-        if !(d.initial_rate_kg_s > 0.0) {
-            return Err(Error::Stalled {
-                event: 0,
-                saturation: 1.0,
-                reason: format!(
-                    "the saturated network evaporates {} kg/s",
-                    d.initial_rate_kg_s
-                ),
-            });
-        }
-        d.period = d.periods.classify(1.0);
-        Ok(d)
-    }
-
-    fn force_scale_n(&self) -> f64 {
-        self.scene
-            .forces
-            .scale_n
-            .unwrap_or_else(|| self.scene.default_force_scale_n(self.net.mean_radius_m()))
-    }
-
-    fn header(&self) -> RecordingHeader {
-        let n = &self.net;
+impl Recorder<'_> {
+    fn header(&self, force_scale_n: f64) -> RecordingHeader {
+        let n = &self.sim.net;
         RecordingHeader {
             protocol: PROTOCOL_VERSION,
             producer: format!("pnm-producer {}", env!("CARGO_PKG_VERSION")),
@@ -181,30 +115,13 @@ impl<'a> Drying<'a> {
             throat_count: n.throat_count as u32,
             surface_throat_count: n.surface_throat_count() as u32,
             incidence_convention: INCIDENCE_CONVENTION.into(),
-            force_scale_n: self.force_scale_n(),
-            regime: self.regime.name().into(),
+            force_scale_n,
+            regime: self.sim.regime_name().into(),
             seed: self.scene.network.seed,
             keyframe_interval: self.scene.frames.keyframe_interval,
-            initial_liquid_mass_kg: self.phase.initial_mass_kg,
+            initial_liquid_mass_kg: self.sim.phase.initial_mass_kg,
             scene_toml: self.scene.to_toml(),
         }
-    }
-
-    /// Meniscus fluxes and regime rates for the current state.
-    fn update_rates(&mut self) {
-        if self.phase.liquid_throats == 0 {
-            self.rate_kg_s = 0.0;
-            self.rates.clear();
-            return;
-        }
-        self.rate_kg_s = self
-            .phase
-            .compute_fluxes(&self.net, &self.vapour.u, self.vapour.u_far);
-        self.regime.rates(&self.net, &self.phase, &mut self.rates);
-    }
-
-    fn normalised_rate(&self) -> f64 {
-        self.rate_kg_s / self.initial_rate_kg_s
     }
 
     /// Returns the final status ("dry" or "interrupted").
@@ -214,90 +131,26 @@ impl<'a> Drying<'a> {
         observer: &mut dyn Observer,
     ) -> Result<String, Error> {
         self.emit(sink)?;
-        let mut changes = Emptied::default();
-        let mut newly_dry: Vec<u32> = Vec::new();
-        let mut emptied: Vec<u32> = Vec::new();
         let mut emitted_now = true;
-        while self.phase.liquid_throats > 0 {
+        while !self.sim.is_dry() {
             if observer.stop_requested() {
                 if !emitted_now {
                     self.emit(sink)?;
                 }
                 return Ok("interrupted".into());
             }
-            // The next event: the first throat to empty (or refill).
-            let mut best: Option<(f64, u32)> = None;
-            for &(t, q) in &self.rates {
-                let m = self.phase.mass_kg[t as usize];
-                let tau = if q > 0.0 {
-                    m / q
-                } else {
-                    (self.phase.full_mass_kg[t as usize] - m) / -q
-                };
-                if best.is_none_or(|(bt, bi)| tau < bt || (tau == bt && t < bi)) {
-                    best = Some((tau, t));
-                }
-            }
-            let Some((dt, first)) = best.filter(|(dt, _)| dt.is_finite()) else {
-                return Err(Error::Stalled {
-                    event: self.events,
-                    saturation: self.phase.saturation(),
-                    reason: "no throat drains although liquid is left".into(),
-                });
-            };
-            emptied.clear();
-            let mut lost = 0.0;
-            for &(t, q) in &self.rates {
-                let ti = t as usize;
-                let m = self.phase.mass_kg[ti];
-                let full = self.phase.full_mass_kg[ti];
-                let mut next = if t == first {
-                    if q > 0.0 { 0.0 } else { full }
-                } else {
-                    m - q * dt
-                };
-                if q > 0.0 && next <= EMPTY_FRACTION * full {
-                    next = 0.0;
-                } else if q < 0.0 && next >= full * (1.0 - EMPTY_FRACTION) {
-                    next = full;
-                }
-                lost += m - next;
-                self.phase.mass_kg[ti] = next;
-                if next == 0.0 {
-                    emptied.push(t);
-                } else if next == full && q < 0.0 {
-                    self.regime.on_refilled(&self.net, &self.phase, ti);
-                }
-                if let Some(f) = self.forces.as_mut() {
+            self.sim.step()?;
+            if let Some(f) = self.forces.as_mut() {
+                for &t in self.sim.touched() {
                     f.touch(t);
                 }
+                if self.policy.needs_forces_each_event() {
+                    f.update(&self.sim.phase);
+                }
             }
-            self.remaining_kg -= lost;
-            self.time_s += dt;
-            self.events += 1;
-            emptied.sort_unstable();
-            newly_dry.clear();
-            for &t in &emptied {
-                changes.clear();
-                self.phase.empty_throat(&self.net, t as usize, &mut changes);
-                self.regime
-                    .on_emptied(&self.net, &self.phase, t as usize, &changes);
-                newly_dry.extend_from_slice(&changes.newly_dry);
-            }
-            if self.phase.liquid_throats > 0 {
-                self.vapour.mark_dry(&self.net, &newly_dry)?;
-            }
-            self.update_rates();
-            self.period = self.periods.classify(self.normalised_rate());
-            let dry = self.phase.liquid_throats == 0;
-            if let Some(f) = self.forces.as_mut()
-                && self.policy.needs_forces_each_event()
-            {
-                f.update(&self.phase);
-            }
-            let saturation = self.remaining_kg / self.phase.initial_mass_kg;
+            let saturation = self.sim.saturation();
             let forces = &self.forces;
-            emitted_now = dry
+            emitted_now = self.sim.is_dry()
                 || self.policy.due(saturation, || {
                     forces.as_ref().map_or(0.0, |f| f.max_change_n())
                 });
@@ -305,13 +158,13 @@ impl<'a> Drying<'a> {
                 self.emit(sink)?;
             }
             observer.progress(&Progress {
-                events: self.events,
-                time_s: self.time_s,
+                events: self.sim.events(),
+                time_s: self.sim.time_s(),
                 saturation,
-                normalised_rate: self.normalised_rate(),
-                period: self.period,
+                normalised_rate: self.sim.normalised_rate(),
+                period: self.sim.period(),
                 frames: self.frames,
-                vapour_solves: self.vapour.solves,
+                vapour_solves: self.sim.vapour.solves,
             });
         }
         Ok("dry".into())
@@ -319,34 +172,35 @@ impl<'a> Drying<'a> {
 
     /// Writes one frame of the current state.
     fn emit(&mut self, sink: &mut dyn MessageSink) -> Result<(), Error> {
+        let sim = &self.sim;
         let seq = self.frames;
-        let saturation = self.phase.saturation();
-        let wet = self.phase.wet_surface_throats as f64 / self.net.surface_throat_count() as f64;
+        let saturation = sim.phase.saturation();
+        let wet = sim.phase.wet_surface_throats as f64 / sim.net.surface_throat_count() as f64;
         if let Some(f) = self.forces.as_mut() {
-            f.update(&self.phase);
+            f.update(&sim.phase);
             let forces = f.emit(self.policy.is_keyframe(seq));
             sink.write(&Message::Forces(ForceFrame {
                 seq,
-                time_s: self.time_s,
+                time_s: sim.time_s(),
                 saturation,
-                evaporation_rate_kg_s: self.rate_kg_s,
-                normalised_rate: self.normalised_rate(),
+                evaporation_rate_kg_s: sim.rate_kg_s(),
+                normalised_rate: sim.normalised_rate(),
                 surface_wet_fraction: wet,
-                period: self.period,
+                period: sim.period(),
                 forces,
             }))?;
         }
         if self.scene.output.stats {
             sink.write(&Message::Stats(DryingStats {
                 seq,
-                time_s: self.time_s,
+                time_s: sim.time_s(),
                 saturation,
-                evaporation_rate_kg_s: self.rate_kg_s,
-                normalised_rate: self.normalised_rate(),
-                cluster_count: self.regime.cluster_count(),
+                evaporation_rate_kg_s: sim.rate_kg_s(),
+                normalised_rate: sim.normalised_rate(),
+                cluster_count: sim.cluster_count(),
                 surface_wet_fraction: wet,
-                period: self.period,
-                events: self.events,
+                period: sim.period(),
+                events: sim.events(),
             }))?;
         }
         self.policy.emitted(saturation);
@@ -355,14 +209,15 @@ impl<'a> Drying<'a> {
     }
 
     fn end(&self, status: String, wall_time_s: f64) -> DryingEnd {
-        let remaining = self.phase.remaining_mass_kg();
+        let sim = &self.sim;
+        let remaining = sim.phase.remaining_mass_kg();
         let mut effects = vec![EffectCounter {
             name: VAPOUR_SOLVE.into(),
             enabled: true,
-            work: self.vapour.solves,
-            time_s: self.vapour.solve_time_s,
+            work: sim.vapour.solves,
+            time_s: sim.vapour.solve_time_s,
         }];
-        let mut regime_effects = self.regime.effects();
+        let mut regime_effects = sim.regime_effects();
         if !regime_effects.iter().any(|e| e.name == CLUSTER_LABELLING) {
             regime_effects.push(EffectCounter {
                 name: CLUSTER_LABELLING.into(),
@@ -372,28 +227,20 @@ impl<'a> Drying<'a> {
             });
         }
         effects.extend(regime_effects);
-        effects.push(match &self.forces {
-            Some(f) => EffectCounter {
-                name: FORCE_FRAMES.into(),
-                enabled: true,
-                work: f.work,
-                time_s: f.time_s,
-            },
-            None => EffectCounter {
-                name: FORCE_FRAMES.into(),
-                enabled: false,
-                work: 0,
-                time_s: 0.0,
-            },
+        effects.push(EffectCounter {
+            name: FORCE_FRAMES.into(),
+            enabled: self.forces.is_some(),
+            work: self.forces.as_ref().map_or(0, |f| f.work),
+            time_s: self.forces.as_ref().map_or(0.0, |f| f.time_s),
         });
         DryingEnd {
             frames: self.frames,
-            events: self.events,
-            time_s: self.time_s,
-            final_saturation: remaining / self.phase.initial_mass_kg,
-            vapour_solves: self.vapour.solves,
-            initial_liquid_mass_kg: self.phase.initial_mass_kg,
-            evaporated_mass_kg: self.phase.initial_mass_kg - remaining,
+            events: sim.events(),
+            time_s: sim.time_s(),
+            final_saturation: remaining / sim.phase.initial_mass_kg,
+            vapour_solves: sim.vapour.solves,
+            initial_liquid_mass_kg: sim.phase.initial_mass_kg,
+            evaporated_mass_kg: sim.phase.initial_mass_kg - remaining,
             wall_time_s,
             effects,
             status,

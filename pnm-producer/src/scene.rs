@@ -122,8 +122,9 @@ pub enum SolverKind {
 #[serde(deny_unknown_fields, default)]
 pub struct Vapour {
     pub solver: SolverKind,
-    /// Cholesky: nodes added to the gas domain by bordering before the
-    /// factor is rebuilt; 0 = refactorise at every solve.
+    /// Cholesky: at most this many nodes are bordered onto a factor before
+    /// it is rebuilt (the solver rebuilds earlier, after 8·√unknowns);
+    /// 0 = refactorise at every solve.
     pub max_bordered_nodes: u32,
     /// CG: stop at ‖r‖ ≤ tolerance · ‖b‖.
     pub cg_tolerance: f64,
@@ -229,7 +230,7 @@ impl Default for Vapour {
     fn default() -> Self {
         Self {
             solver: SolverKind::Cholesky,
-            max_bordered_nodes: 64,
+            max_bordered_nodes: 4096,
             cg_tolerance: 1e-12,
         }
     }
@@ -514,11 +515,11 @@ impl Scene {
                 "0 < tolerance ≤ 1e-3".into(),
             );
         }
-        if self.vapour.max_bordered_nodes > 4096 {
+        if self.vapour.max_bordered_nodes > 65_536 {
             return bad(
                 "vapour.max_bordered_nodes",
                 self.vapour.max_bordered_nodes.to_string(),
-                "0..=4096".into(),
+                "0..=65536".into(),
             );
         }
         if let Some(f) = self.forces.scale_n {

@@ -9,7 +9,7 @@
 //! Map: [`messages`] (the types) and [`message`] (their sum, topic and
 //! codec) · [`topics`] · [`codec`] (bytes) · [`schema`] (the schema record of
 //! each topic, generated into `schemas/`) · [`transport`] (sink/source
-//! traits; [`transport::mcap`] file and stream, [`transport::channel`]) ·
+//! traits; [`transport::mcap`] file and stream, [`transport::channel`](mod@transport::channel)) ·
 //! [`interrupt`] (orderly stop on SIGINT/SIGTERM) · [`period`] · [`time`].
 
 pub mod codec;

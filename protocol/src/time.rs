@@ -1,4 +1,4 @@
-//! Mapping of drying time [s] to MCAP log time [ns].
+//! Mapping of drying time \[s\] to MCAP log time \[ns\].
 //!
 //! MCAP log times are u64 nanoseconds. Drying time maps one to one
 //! (`round(time_s · 1e9)`), so Foxglove's time axis reads seconds of drying.

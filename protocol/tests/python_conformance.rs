@@ -91,7 +91,9 @@ fn official_python_reader_reads_files_and_streams() {
         if std::env::var_os("CI").is_some() {
             panic!("{msg}");
         }
-        eprintln!("\n!!!!!!!!\n!!! SKIPPED external MCAP conformance: {msg}\n!!!!!!!!\n");
+        // Straight to fd 2: libtest hides `eprintln!` of passing tests.
+        let note = format!("\n!!!!!!!!\n!!! SKIPPED external MCAP conformance: {msg}\n!!!!!!!!\n");
+        let _ = std::io::stderr().write_all(note.as_bytes());
         return;
     };
     let msgs = recording(2 * common::K + 1, 40);

@@ -54,6 +54,14 @@ fn every_topic_has_one_schema_and_no_schema_file_is_orphaned() {
         );
     }
     assert_eq!(TOPICS.len(), all.len());
+    for t in &TOPICS {
+        assert!(
+            t.name
+                .starts_with(&format!("{}.", schema::SCHEMA_NAMESPACE)),
+            "{}",
+            t.name
+        );
+    }
     let names: HashSet<_> = TOPICS.iter().map(|t| t.name).collect();
     assert_eq!(names.len(), TOPICS.len(), "schema names are unique");
     let ours: HashSet<_> = TOPICS.iter().map(|t| t.file.to_string()).collect();

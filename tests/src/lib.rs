@@ -1,5 +1,6 @@
 //! End-to-end checks and the paper-reproduction driver. Drives the real
-//! `pnm-producer` and `dem-consumer` binaries as a user would; owns no
-//! physics and must not reach into either crate's internals.
+//! `pnm-producer` and `dem-consumer` binaries as a user would (and their
+//! libraries for the in-process channel); owns no physics.
 
 pub mod bins;
+pub mod recording;

@@ -130,8 +130,7 @@ pub fn capillary_forces(
 
 /// A deterministic hash in [0, 1) of a face (for synthetic drying orders).
 pub fn face_hash(f: Face) -> f64 {
-    let mut x = (f.axis as u64 + 1)
-        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+    let mut x = (f.axis as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
         ^ (f.corner[0] as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9)
         ^ (f.corner[1] as u64).wrapping_mul(0x94D0_49BB_1331_11EB)
         ^ (f.corner[2] as u64).wrapping_mul(0x2545_F491_4F6C_DD1D);
@@ -150,7 +149,11 @@ pub fn synthetic_drying(dims: [usize; 3], force_scale_n: f64, frames: u64) -> Ve
         let front = dims[2] as f64 * (1.0 - t);
         let sat = |f: Face| {
             let z = f.corner[2] as f64 + if f.axis == 2 { 0.0 } else { 0.5 };
-            if z + 2.0 * face_hash(f) < front + 1.0 { 1.0 } else { 0.0 }
+            if z + 2.0 * face_hash(f) < front + 1.0 {
+                1.0
+            } else {
+                0.0
+            }
         };
         let period = if t < 0.3 {
             DryingPeriod::First

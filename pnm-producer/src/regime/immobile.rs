@@ -16,10 +16,10 @@ impl Regime for Immobile {
         "immobile"
     }
 
-    fn rates(&mut self, _net: &Network, phase: &Phase, out: &mut Vec<(u32, f64)>) {
+    fn rates(&mut self, net: &Network, phase: &Phase, out: &mut Vec<(u32, f64)>) {
         out.clear();
         for &t in phase.meniscus_throats.as_slice() {
-            let q = phase.throat_flux_kg_s[t as usize];
+            let q = phase.throat_flux(net, t as usize);
             if q > 0.0 {
                 out.push((t, q));
             }

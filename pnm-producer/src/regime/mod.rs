@@ -2,8 +2,8 @@
 //! liquid. One module per regime, chosen by `liquid.regime`; the event loop
 //! in [`crate::run`] knows only this trait.
 //!
-//! A regime turns the current meniscus fluxes ([`Phase::throat_flux_kg_s`])
-//! into per-throat rates of liquid loss. The loop advances time to the
+//! A regime turns the current meniscus fluxes into per-throat rates of liquid loss (flux shares from
+//! [`Phase::throat_flux`]). The loop advances time to the
 //! first throat that empties (or, for a negative rate, refills), applies
 //! every rate for that step and reports the topology change back. A
 //! viscous regime (Eq. 2) fits the same shape: its `rates` solves the

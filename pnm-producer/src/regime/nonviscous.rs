@@ -63,7 +63,7 @@ impl Regime for Nonviscous {
                     self.invader[c] = t;
                 }
             }
-            self.rate[c] += phase.throat_flux_kg_s[t as usize];
+            self.rate[c] += phase.throat_flux(net, t as usize);
         }
         for &c in &self.touched {
             let c = c as usize;

@@ -12,12 +12,9 @@
 //!
 //! A node thus costs one pair of triangular solves instead of a
 //! factorisation, plus O(|U₀|·m) to assemble u with m bordered nodes. The
-//! factor is rebuilt when the time spent bordering since the last
-//! factorisation exceeds what that factorisation cost (ski-rental rule, so
-//! the interval adapts to the network size), or after `max_bordered` nodes
+//! factor is rebuilt after 8·√|U₀| bordered nodes (where assembling starts
+//! to cost more than refactorising), or after `max_bordered` nodes
 //! (0 = refactorise at every solve).
-
-use std::time::Instant;
 
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
@@ -29,6 +26,9 @@ use crate::error::Error;
 use crate::network::Network;
 
 const NOT_IN: u32 = u32::MAX;
+
+/// Bordered nodes allowed per √(unknowns of the factor) before a refactorisation.
+const BORDER_PER_SQRT_UNKNOWN: f64 = 8.0;
 
 pub struct CholeskySolver {
     n: usize,
@@ -52,8 +52,6 @@ pub struct CholeskySolver {
     z: Vec<f64>,
     max_bordered: usize,
     factorisations: u64,
-    last_factor_s: f64,
-    bordering_s: f64,
 }
 
 impl CholeskySolver {
@@ -73,14 +71,11 @@ impl CholeskySolver {
             z: Vec::new(),
             max_bordered,
             factorisations: 0,
-            last_factor_s: 0.0,
-            bordering_s: 0.0,
         })
     }
 
     /// Factorises K[U,U] for U = `active` and solves for x₀.
     fn refactor(&mut self, net: &Network, active: &[bool]) -> Result<(), Error> {
-        let t0 = Instant::now();
         for &v in &self.base_nodes {
             self.base_index[v as usize] = NOT_IN;
         }
@@ -136,8 +131,6 @@ impl CholeskySolver {
         self.ls.clear();
         self.z.clear();
         self.factorisations += 1;
-        self.last_factor_s = t0.elapsed().as_secs_f64();
-        self.bordering_s = 0.0;
         Ok(())
     }
 
@@ -241,9 +234,15 @@ impl GrowingSolver for CholeskySolver {
         new: &[u32],
         u: &mut [f64],
     ) -> Result<(), Error> {
-        let t0 = Instant::now();
-        let alpha: f64 = std::env::var("PNM_ALPHA").ok().and_then(|s| s.parse().ok()).unwrap_or(2.0);
-        let limit = ((alpha * (self.base_nodes.len() as f64).sqrt()).ceil() as usize).max(8).min(self.max_bordered);
+        // Assembling costs |U₀|·m per solve while a factorisation costs
+        // roughly |U₀|^1.5–2 (3-D nested dissection), so the balance point
+        // grows like √|U₀|; the factor 8 is the measured optimum at
+        // 10×10×20 and 15×15×30 (benches/drying.rs). Deterministic on
+        // purpose: a timing-based rule would change round-off run to run.
+        let limit = ((BORDER_PER_SQRT_UNKNOWN * (self.base_nodes.len() as f64).sqrt()).ceil()
+            as usize)
+            .max(8)
+            .min(self.max_bordered);
         let mut ok = self.factorisations > 0
             && self.added.len() + new.len() <= limit;
         if ok {
@@ -258,9 +257,6 @@ impl GrowingSolver for CholeskySolver {
             self.refactor(net, active)?;
         }
         self.assemble(u);
-        if ok {
-            self.bordering_s += t0.elapsed().as_secs_f64();
-        }
         Ok(())
     }
 

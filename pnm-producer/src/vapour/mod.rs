@@ -191,19 +191,23 @@ impl VapourField {
         self.solver.iterations()
     }
 
-    /// Residual of Eq. 1 at every solved node: (K u − b)_i and the sum of
-    /// the magnitudes of the terms (the scale round-off is relative to).
+    /// Net vapour inflow of Eq. 1 at every solved node, with the scale its
+    /// round-off is relative to: Σ g (|u_i| + |u_j|). (Deep in a dry
+    /// region the fluxes g·(u_j − u_i) can be far below g·|u|, and no
+    /// solver resolves a difference below the round-off of u itself.)
     pub fn residuals(&self, net: &Network) -> Vec<(usize, f64, f64)> {
         (0..net.node_count)
             .filter(|&i| self.active[i])
             .map(|i| {
-                let mut r = net.far_conductance[i] * (self.u_far - self.u[i]);
-                let mut scale = (net.far_conductance[i] * (self.u_far - self.u[i])).abs();
+                let ui = self.u[i];
+                let gf = net.far_conductance[i];
+                let mut r = gf * (self.u_far - ui);
+                let mut scale = gf * (self.u_far.abs() + ui.abs());
                 for k in net.neighbours(i) {
-                    let j = net.adj_node[k] as usize;
-                    let term = net.adj_conductance[k] * (self.u[j] - self.u[i]);
-                    r += term;
-                    scale += term.abs();
+                    let uj = self.u[net.adj_node[k] as usize];
+                    let g = net.adj_conductance[k];
+                    r += g * (uj - ui);
+                    scale += g * (uj.abs() + ui.abs());
                 }
                 (i, r, scale)
             })

@@ -4,6 +4,7 @@
 pub mod channel;
 pub mod mcap;
 
+use std::io::IsTerminal;
 use std::path::Path;
 
 use crate::{Message, ProtocolError};
@@ -12,9 +13,11 @@ pub use self::channel::{ChannelSink, ChannelSource, channel};
 pub use self::mcap::{McapSink, McapSource};
 
 /// A sink for a command-line target: `-` = MCAP stream on stdout, anything
-/// else = MCAP file at that path.
+/// else = MCAP file at that path. Refuses `-` when stdout is a terminal
+/// (binary on a screen helps nobody; redirect it or name a file).
 pub fn open_sink(target: &str) -> Result<Box<dyn MessageSink>, ProtocolError> {
     Ok(if target == "-" {
+        refuse_terminal(std::io::stdout().is_terminal(), self::mcap::STDOUT)?;
         Box::new(McapSink::stdout()?)
     } else {
         Box::new(McapSink::create_file(Path::new(target))?)
@@ -22,9 +25,11 @@ pub fn open_sink(target: &str) -> Result<Box<dyn MessageSink>, ProtocolError> {
 }
 
 /// A source for a command-line target: `-` = MCAP stream on stdin, anything
-/// else = MCAP file at that path.
+/// else = MCAP file at that path. Refuses `-` when stdin is a terminal
+/// (it would wait forever for a recording nobody types).
 pub fn open_source(target: &str) -> Result<Box<dyn MessageSource>, ProtocolError> {
     Ok(if target == "-" {
+        refuse_terminal(std::io::stdin().is_terminal(), self::mcap::STDIN)?;
         Box::new(McapSource::stdin())
     } else {
         Box::new(McapSource::open_file(Path::new(target))?)
@@ -41,6 +46,19 @@ pub trait MessageSink: Send {
 /// Somewhere messages come from, in recording order. `None` = clean end.
 pub trait MessageSource: Send {
     fn next_message(&mut self) -> Option<Result<Message, ProtocolError>>;
+}
+
+fn refuse_terminal(is_terminal: bool, name: &str) -> Result<(), ProtocolError> {
+    if is_terminal {
+        return Err(ProtocolError::Io {
+            path: name.into(),
+            source: std::io::Error::other(
+                "is a terminal, not a pipe: `-` carries a binary MCAP stream; \
+                 redirect it or give a file path",
+            ),
+        });
+    }
+    Ok(())
 }
 
 impl<S: MessageSink + ?Sized> MessageSink for Box<S> {
