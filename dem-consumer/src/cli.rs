@@ -16,7 +16,7 @@ use protocol::{Message, MessageSink, RunSummary};
 
 use crate::error::DemError;
 use crate::material::MaterialSource;
-use crate::replay::{COMPLETE, replay, source_items};
+use crate::replay::{COMPLETE, replay_with, source_items};
 use crate::sweep::{Sweep, expand, file_name};
 
 #[derive(Debug, Parser)]
@@ -50,6 +50,10 @@ pub struct Cli {
     /// Print nothing but errors.
     #[arg(long)]
     pub quiet: bool,
+    /// Write 0 for the wall-clock fields of the run summary, so that the
+    /// same input gives a byte-identical output.
+    #[arg(long)]
+    pub no_timing: bool,
 }
 
 /// Messages in flight per replay.
@@ -105,7 +109,7 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
     let source = protocol::transport::open_source(&cli.input)?;
     // Also for one set: the reader thread may block in a read of a live
     // pipe while the replay still notices an interrupt.
-    let summaries = fan_out(source, &sets, sinks, kernel_threads);
+    let summaries = fan_out(source, &sets, sinks, kernel_threads, !cli.no_timing);
     let mut code = 0;
     for (s, target) in summaries.iter().zip(&targets) {
         if s.status != COMPLETE {
@@ -171,6 +175,7 @@ fn fan_out(
     sets: &[MaterialSource],
     sinks: Vec<Box<dyn MessageSink>>,
     kernel_threads: usize,
+    timing: bool,
 ) -> Vec<RunSummary> {
     let (senders, receivers): (Vec<SyncSender<Item>>, Vec<Receiver<Item>>) = (0..sets.len())
         .map(|_| sync_channel(FANOUT_CAPACITY))
@@ -206,7 +211,7 @@ fn fan_out(
                 std::thread::Builder::new()
                     .name(set.name.clone())
                     .spawn_scoped(s, move || {
-                        replay(channel_items(rx), set, sink.as_mut(), kernel_threads)
+                        replay_with(channel_items(rx), set, sink.as_mut(), kernel_threads, timing)
                     })
                     .expect("spawn a replay thread")
             })

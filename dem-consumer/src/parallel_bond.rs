@@ -26,6 +26,10 @@ pub struct ParallelBond {
     pub twisting_nm: f64,
     pub normal_strength_pa: f64,
     pub shear_strength_pa: f64,
+    /// 1/A, R̄/I, R̄/J: precomputed for the hot check.
+    pub inv_area_m2: f64,
+    pub radius_over_inertia: f64,
+    pub radius_over_polar: f64,
 }
 
 impl ParallelBond {
@@ -52,6 +56,9 @@ impl ParallelBond {
             twisting_nm: shear_stiffness_n_m3 * polar,
             normal_strength_pa,
             shear_strength_pa,
+            inv_area_m2: 1.0 / area,
+            radius_over_inertia: r / inertia,
+            radius_over_polar: r / polar,
         }
     }
 
@@ -80,9 +87,9 @@ impl ParallelBond {
         m_n: f64,
         ms_sq: f64,
     ) -> Option<(CrackKind, f64, f64)> {
-        let k_i = self.radius_m / self.inertia_m4;
-        let k_j = self.radius_m / self.polar_m4;
-        let inv_a = 1.0 / self.area_m2;
+        let k_i = self.radius_over_inertia;
+        let k_j = self.radius_over_polar;
+        let inv_a = self.inv_area_m2;
         let sigma_room = self.normal_strength_pa + f_n * inv_a;
         let normal = sigma_room <= 0.0 || ms_sq * (k_i * k_i) >= sigma_room * sigma_room;
         let tau_room = self.shear_strength_pa - m_n.abs() * k_j;

@@ -69,6 +69,19 @@ pub fn replay(
     sink: &mut dyn MessageSink,
     threads: usize,
 ) -> RunSummary {
+    replay_with(input, material, sink, threads, true)
+}
+
+/// [`replay`]; without `timing` the wall-clock fields of the summary
+/// (`wall_time_s`, every `effects[].time_s`) are written as 0, so that the
+/// same input gives a byte-identical output file.
+pub fn replay_with(
+    input: impl Iterator<Item = Result<Message, String>>,
+    material: &MaterialSource,
+    sink: &mut dyn MessageSink,
+    threads: usize,
+    timing: bool,
+) -> RunSummary {
     let t0 = Instant::now();
     let mut run: Option<Running> = None;
     let mut status: Option<String> = None;
@@ -125,7 +138,13 @@ pub fn replay(
     {
         status = format!("{status}; output error: {e}");
     }
-    let summary = summary(run.as_ref(), material, &status, t0);
+    let mut summary = summary(run.as_ref(), material, &status, t0);
+    if !timing {
+        summary.wall_time_s = 0.0;
+        for e in &mut summary.effects {
+            e.time_s = 0.0;
+        }
+    }
     if let Err(e) = sink.write(&Message::Summary(summary.clone())) {
         eprintln!("{}: cannot write the run summary: {e}", material.name);
     }

@@ -161,6 +161,28 @@ fn one_read_many_sets_named_after_the_set() {
 }
 
 #[test]
+fn same_input_gives_a_byte_identical_file_without_timing() {
+    // Determinism: with the wall-clock fields zeroed the whole output file
+    // is reproducible, across thread counts too.
+    let inp = tmp("in-det.mcap");
+    write_file(&inp, &input(3));
+    let mut files = Vec::new();
+    for (i, threads) in ["1", "2"].iter().enumerate() {
+        let out = tmp(&format!("det-{i}.mcap"));
+        let st = Command::new(BIN)
+            .args(["--input", inp.to_str().unwrap(), "--material"])
+            .arg(materials_dir().join("stiff-alumina.toml"))
+            .args(["--out", out.to_str().unwrap(), "--threads", threads])
+            .args(["--no-timing", "--quiet"])
+            .status()
+            .unwrap();
+        assert!(st.success());
+        files.push(std::fs::read(&out).unwrap());
+    }
+    assert_eq!(files[0], files[1]);
+}
+
+#[test]
 fn truncated_recording_is_processed_finalised_and_reported() {
     // A producer killed mid-stream: an MCAP stream (one chunk per message)
     // cut in the middle of a message.

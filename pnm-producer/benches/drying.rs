@@ -1,1 +1,213 @@
-fn main() {}
+//! Full-drying benchmark (`cargo bench -p pnm-producer`): both regimes at
+//! several lattice sizes, each run in its own child process so its peak
+//! memory (VmHWM) is its own. Frames go to a null sink: this measures the
+//! physics, not I/O. Then the vapour solver strategies are compared on the
+//! first part of a drying at 10×10×20 and 20×20×40.
+//!
+//! Environment: `PNM_BENCH_SIZES="5x5x10,10x10x20,20x20x40,25x25x50"`
+//! (default) picks the lattices; `PNM_BENCH_SOLVERS=0` skips the solver
+//! comparison.
+
+use std::process::Command;
+use std::time::Instant;
+
+use pnm_producer::scene::{FramePolicyKind, RegimeKind, SolverKind};
+use pnm_producer::sink::NullSink;
+use pnm_producer::{Scene, Silent, Simulation};
+
+const DEFAULT_SIZES: &str = "5x5x10,10x10x20,20x20x40,25x25x50";
+
+fn scene(p: [u32; 3], regime: RegimeKind, solver: SolverKind, max_bordered: u32) -> Scene {
+    let mut s = Scene::default();
+    s.lattice.particles = p;
+    s.liquid.regime = regime;
+    s.vapour.solver = solver;
+    s.vapour.max_bordered_nodes = max_bordered;
+    s.frames.policy = FramePolicyKind::DeltaSaturation;
+    s
+}
+
+fn peak_memory_kib() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
+        })
+        .unwrap_or(0)
+}
+
+fn parse_regime(s: &str) -> RegimeKind {
+    if s == "immobile" {
+        RegimeKind::Immobile
+    } else {
+        RegimeKind::Nonviscous
+    }
+}
+
+fn parse_solver(s: &str) -> SolverKind {
+    match s {
+        "cg" => SolverKind::Cg,
+        "refactor" => SolverKind::CholeskyRefactor,
+        _ => SolverKind::Cholesky,
+    }
+}
+
+/// Child: one full drying, one result line on stdout.
+fn child_full(args: &[String]) {
+    let p = [args[0].parse().unwrap(), args[1].parse().unwrap(), args[2].parse().unwrap()];
+    let s = scene(p, parse_regime(&args[3]), SolverKind::Cholesky, 4096);
+    let mut sink = NullSink::default();
+    let t0 = Instant::now();
+    let end = pnm_producer::run(&s, &mut sink, &mut Silent).expect("run");
+    let wall = t0.elapsed().as_secs_f64();
+    let vapour_s = end.effects.iter().find(|e| e.name == "vapour_solve").map_or(0.0, |e| e.time_s);
+    let throats = pnm_producer::network::throat_count(p);
+    println!(
+        "RESULT {throats} {} {} {wall} {vapour_s} {} {} {}",
+        end.events,
+        end.vapour_solves,
+        peak_memory_kib(),
+        end.time_s,
+        sink.messages
+    );
+}
+
+/// Child: the first part of a drying (down to saturation 0.8) with one
+/// solver strategy; reports solves, factorisations, CG iterations, time.
+fn child_solver(args: &[String]) {
+    let p = [args[0].parse().unwrap(), args[1].parse().unwrap(), args[2].parse().unwrap()];
+    let s = scene(p, RegimeKind::Nonviscous, parse_solver(&args[3]), args[4].parse().unwrap());
+    let t0 = Instant::now();
+    let mut sim = Simulation::new(&s).expect("scene");
+    while !sim.is_dry() && sim.saturation() > 0.8 {
+        sim.step().expect("step");
+    }
+    println!(
+        "RESULT {} {} {} {} {} {}",
+        sim.events(),
+        sim.vapour.solves,
+        sim.vapour.factorisations(),
+        sim.vapour.iterations(),
+        sim.vapour.solve_time_s,
+        t0.elapsed().as_secs_f64()
+    );
+}
+
+fn spawn(args: &[String]) -> Vec<f64> {
+    let exe = std::env::current_exe().expect("own path");
+    let out = Command::new(exe).args(args).output().expect("child");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("RESULT "))
+        .unwrap_or_else(|| panic!("child {args:?} failed: {}", String::from_utf8_lossy(&out.stderr)));
+    line.split_whitespace().skip(1).map(|v| v.parse().unwrap()).collect()
+}
+
+fn fit_exponent(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    let (sx, sy) = points.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0.ln(), a.1 + p.1.ln()));
+    let (mx, my) = (sx / n, sy / n);
+    let (num, den) = points.iter().fold((0.0, 0.0), |a, p| {
+        let dx = p.0.ln() - mx;
+        (a.0 + dx * (p.1.ln() - my), a.1 + dx * dx)
+    });
+    num / den
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if let Some(i) = args.iter().position(|a| a == "--child-full") {
+        return child_full(&args[i + 1..]);
+    }
+    if let Some(i) = args.iter().position(|a| a == "--child-solver") {
+        return child_solver(&args[i + 1..]);
+    }
+    let sizes: Vec<[u32; 3]> = std::env::var("PNM_BENCH_SIZES")
+        .unwrap_or_else(|_| DEFAULT_SIZES.into())
+        .split(',')
+        .map(|s| {
+            let v: Vec<u32> = s.split('x').map(|x| x.trim().parse().expect("size")).collect();
+            [v[0], v[1], v[2]]
+        })
+        .collect();
+
+    println!("## Full drying (Cholesky with bordering, frames to a null sink)\n");
+    println!("| lattice | regime | throats | events | vapour solves | wall [s] | vapour [s] | events/s | peak RSS [MiB] | drying time [s] |");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for regime in ["nonviscous", "immobile"] {
+        let mut points = Vec::new();
+        for p in &sizes {
+            let r = spawn(&[
+                "--child-full".into(),
+                p[0].to_string(),
+                p[1].to_string(),
+                p[2].to_string(),
+                regime.into(),
+            ]);
+            let (throats, events, solves, wall, vap, rss, t) = (r[0], r[1], r[2], r[3], r[4], r[5], r[6]);
+            println!(
+                "| {}×{}×{} | {regime} | {throats} | {events} | {solves} | {wall:.3} | {vap:.3} | {:.0} | {:.1} | {t:.4} |",
+                p[0],
+                p[1],
+                p[2],
+                events / wall,
+                rss / 1024.0
+            );
+            if throats >= 4000.0 {
+                points.push((throats, wall));
+            }
+        }
+        if points.len() >= 2 {
+            println!(
+                "\n{regime}: wall time ∝ N^{:.2} in the number of throats N (fit over the sizes with N ≥ 4000)\n",
+                fit_exponent(&points)
+            );
+            if regime == "nonviscous" {
+                println!("| lattice | regime | throats | events | vapour solves | wall [s] | vapour [s] | events/s | peak RSS [MiB] | drying time [s] |");
+                println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+            }
+        }
+    }
+
+    if std::env::var("PNM_BENCH_SOLVERS").as_deref() == Ok("0") {
+        return;
+    }
+    println!("\n## Vapour solver strategies (nonviscous, from saturation 1 to 0.8)\n");
+    println!("| lattice | strategy | solves | factorisations | CG iterations | vapour [s] | per solve [ms] |");
+    println!("|---|---|---:|---:|---:|---:|---:|");
+    for p in [[10u32, 10, 20], [20, 20, 40]] {
+        let mut best: Option<(String, f64)> = None;
+        for (name, solver, mb) in [
+            ("Cholesky, bordered (default)", "cholesky", 4096u32),
+            ("Cholesky, refactorised every solve, symbolic cached", "refactor", 0),
+            ("Cholesky, refactorised every solve, active set only", "cholesky", 0),
+            ("CG, Jacobi, warm-started, tol 1e-12", "cg", 0),
+        ] {
+            let r = spawn(&[
+                "--child-solver".into(),
+                p[0].to_string(),
+                p[1].to_string(),
+                p[2].to_string(),
+                solver.into(),
+                mb.to_string(),
+            ]);
+            let (solves, fact, iters, vap) = (r[1], r[2], r[3], r[4]);
+            println!(
+                "| {}×{}×{} | {name} | {solves} | {fact} | {iters} | {vap:.3} | {:.3} |",
+                p[0],
+                p[1],
+                p[2],
+                1e3 * vap / solves.max(1.0)
+            );
+            if best.as_ref().is_none_or(|b| vap < b.1) {
+                best = Some((name.to_string(), vap));
+            }
+        }
+        if let Some((name, _)) = best {
+            println!("| {}×{}×{} | **fastest: {name}** | | | | | |", p[0], p[1], p[2]);
+        }
+    }
+}

@@ -94,6 +94,7 @@ impl Network {
         let nz = c[0] * c[1] * (c[2] - 1);
         let ns = c[0] * c[1];
         let throat_count = nx + ny + nz + ns;
+        debug_assert_eq!(throat_count, self::throat_count(scene.lattice.particles));
         let l = scene.pore_length_m();
         let b = scene.boundary_layer.thickness_m;
         let bl_layers = bl_link_count(b, l);
@@ -370,6 +371,12 @@ impl Network {
     pub fn neighbours(&self, n: usize) -> std::ops::Range<usize> {
         self.adj_ptr[n] as usize..self.adj_ptr[n + 1] as usize
     }
+}
+
+/// Throats (internal and surface) of the network of a particle lattice.
+pub fn throat_count(particles: [u32; 3]) -> usize {
+    let [cx, cy, cz] = particles.map(|p| p as usize - 1);
+    (cx - 1) * cy * cz + cx * (cy - 1) * cz + cx * cy * (cz - 1) + cx * cy
 }
 
 /// Number of boundary-layer links per column: b/L rounded up (an integer

@@ -114,6 +114,8 @@ pub struct Liquid {
 pub enum SolverKind {
     /// Sparse Cholesky (faer), bordered between refactorisations.
     Cholesky,
+    /// Sparse Cholesky refactorised at every solve on one cached pattern.
+    CholeskyRefactor,
     /// Jacobi-preconditioned conjugate gradients warm-started from the last field.
     Cg,
 }
@@ -355,7 +357,18 @@ impl Scene {
             }
         }
         scene.validate()?;
+        scene.check_files()?;
         Ok(scene)
+    }
+
+    /// Reads the files a scene names (the radii file) and refuses bad
+    /// content, so a command line fails before it opens its output.
+    pub fn check_files(&self) -> Result<(), Error> {
+        if let Some(path) = &self.network.radii_file {
+            let count = crate::network::throat_count(self.lattice.particles);
+            crate::network::read_radii(path, count, self.lattice.particle_radius_m)?;
+        }
+        Ok(())
     }
 
     /// Every dotted key a scene may contain (optional ones included).

@@ -43,6 +43,9 @@ pub struct Simulation {
     changes: Emptied,
     newly_dry: Vec<u32>,
     ends: Vec<u32>,
+    rows: Vec<u32>,
+    stamp: Vec<u32>,
+    stamp_epoch: u32,
 }
 
 impl Simulation {
@@ -72,7 +75,11 @@ impl Simulation {
             changes: Emptied::default(),
             newly_dry: Vec::new(),
             ends: Vec::new(),
+            rows: Vec::new(),
+            stamp: Vec::new(),
+            stamp_epoch: 0,
         };
+        sim.stamp = vec![0; sim.net.node_count];
         sim.update_rates(true);
         sim.initial_rate_kg_s = sim.rate_kg_s;
         if !(sim.initial_rate_kg_s > 0.0) {
@@ -105,6 +112,28 @@ impl Simulation {
             &self.ends,
         );
         self.regime.rates(&self.net, &self.phase, &mut self.rates);
+    }
+
+    /// Makes the vapour field exact where fluxes read it: the unknowns next
+    /// to a meniscus. (Until the next re-solve no other value is read: a
+    /// node that turns gas without a re-solve has no dry neighbour.)
+    fn fill_read_rows(&mut self) {
+        self.stamp_epoch = self.stamp_epoch.wrapping_add(1);
+        if self.stamp_epoch == 0 {
+            self.stamp.fill(0);
+            self.stamp_epoch = 1;
+        }
+        self.rows.clear();
+        for &n in self.phase.menisci.as_slice() {
+            for k in self.net.neighbours(n as usize) {
+                let j = self.net.adj_node[k];
+                if self.vapour.active[j as usize] && self.stamp[j as usize] != self.stamp_epoch {
+                    self.stamp[j as usize] = self.stamp_epoch;
+                    self.rows.push(j);
+                }
+            }
+        }
+        self.vapour.fill(Some(&self.rows));
     }
 
     pub fn is_dry(&self) -> bool {
@@ -175,6 +204,9 @@ impl Simulation {
         }
         // Once dry, no vapour field is needed any more.
         let resolved = !self.is_dry() && self.vapour.mark_dry(&self.net, &self.newly_dry)?;
+        if resolved {
+            self.fill_read_rows();
+        }
         self.update_rates(resolved);
         self.period = self.periods.classify(self.normalised_rate());
         Ok(())

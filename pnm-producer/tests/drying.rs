@@ -127,7 +127,7 @@ fn immobile_has_a_sharp_front_and_dry_layer_diffusion() {
         if lo >= 3 && hi + 2 < sim.net.cells[2] {
             let d = (mean + 1.0) * net_l;
             let k = sim.rate_kg_s() * (b + d * net_l * net_l / (PI * r_mean * r_mean));
-            assert!((k / k1 - 1.0).abs() < 0.1, "event {}: front at {mean:.2} layers, rate·(b + d_eff) = {:.3} of the 1-D value", sim.events(), k / k1);
+            assert!((k / k1 - 1.0).abs() < 0.07, "event {}: front at {mean:.2} layers, rate·(b + d_eff) = {:.3} of the 1-D value", sim.events(), k / k1);
             worst_law = worst_law.max((k / k1 - 1.0).abs());
             checked += 1;
         }

@@ -29,6 +29,7 @@ fn wet_surface_evaporates_at_the_one_dimensional_boundary_layer_rate() {
         ([4, 7, 3], 4.3e-6, 0.0, SolverKind::Cholesky),
         ([4, 7, 3], 4.3e-6, 0.6, SolverKind::Cg),
         ([3, 3, 3], 2e-7, 0.0, SolverKind::Cholesky),
+        ([4, 4, 5], 5e-6, 0.2, SolverKind::CholeskyRefactor),
     ] {
         let mut s = Scene::default();
         s.lattice.particles = p;
@@ -75,6 +76,7 @@ fn random_emptying_check(solver: SolverKind, max_bordered: u32, seed: u64, p: [u
         phase.empty_throat(&net, t, &mut ch);
         let solved = vapour.mark_dry(&net, &ch.newly_dry).unwrap();
         if solved || k % 17 == 0 {
+            vapour.fill(None);
             let res = vapour.residuals(&net);
             let global = res.iter().map(|e| e.2).fold(0.0, f64::max);
             for &(i, r, scale) in &res {
@@ -116,6 +118,7 @@ fn flux_balances_at_every_unknown_node_bordered_cholesky() {
 #[test]
 fn flux_balances_at_every_unknown_node_refactorised_cholesky_and_cg() {
     random_emptying_check(SolverKind::Cholesky, 0, 3, [5, 5, 8]);
+    random_emptying_check(SolverKind::CholeskyRefactor, 0, 3, [5, 5, 8]);
     random_emptying_check(SolverKind::Cg, 0, 3, [5, 5, 8]);
 }
 
@@ -126,6 +129,7 @@ fn bordering_matches_refactorisation_during_a_real_drying() {
     for (solver, mb) in [
         (SolverKind::Cholesky, 4096),
         (SolverKind::Cholesky, 0),
+        (SolverKind::CholeskyRefactor, 0),
         (SolverKind::Cg, 0),
     ] {
         let mut s = Scene::default();
@@ -138,6 +142,7 @@ fn bordering_matches_refactorisation_during_a_real_drying() {
         while !sim.is_dry() {
             sim.step().unwrap();
             if sim.events() % 50 == 0 {
+                sim.vapour.fill(None);
                 snaps.push((sim.events(), sim.time_s(), sim.vapour.u.clone()));
             }
         }

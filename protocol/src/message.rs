@@ -15,11 +15,14 @@ pub enum Codec {
 
 impl Codec {
     /// The codec `topic` travels with; `None` for a topic this build does
-    /// not know. Bulk topics (one value per particle or bond per frame) use
+    /// not know. Bulk topics (one value per particle, bond or throat) use
     /// bincode, everything else JSON.
     pub fn of_topic(topic: &str) -> Option<Codec> {
         match topic {
-            topics::FORCES | topics::CONTACT_FORCES => Some(Codec::Bincode),
+            topics::FORCES
+            | topics::CONTACT_FORCES
+            | topics::THROAT_GEOMETRY
+            | topics::THROATS => Some(Codec::Bincode),
             topics::HEADER
             | topics::STATS
             | topics::DRYING_END
@@ -51,6 +54,8 @@ pub enum Message {
     ContactForces(ContactForceSnapshot),
     CrackCounts(FrameCrackCounts),
     Summary(RunSummary),
+    ThroatGeometry(ThroatGeometry),
+    Throats(ThroatSaturations),
 }
 
 impl Message {
@@ -65,13 +70,18 @@ impl Message {
             Message::ContactForces(_) => topics::CONTACT_FORCES,
             Message::CrackCounts(_) => topics::CRACK_COUNTS,
             Message::Summary(_) => topics::SUMMARY,
+            Message::ThroatGeometry(_) => topics::THROAT_GEOMETRY,
+            Message::Throats(_) => topics::THROATS,
         }
     }
 
     /// How this message is encoded on the wire.
     pub fn codec(&self) -> Codec {
         match self {
-            Message::Forces(_) | Message::ContactForces(_) => Codec::Bincode,
+            Message::Forces(_)
+            | Message::ContactForces(_)
+            | Message::ThroatGeometry(_)
+            | Message::Throats(_) => Codec::Bincode,
             Message::Header(_)
             | Message::Stats(_)
             | Message::DryingEnd(_)
@@ -94,6 +104,8 @@ impl Message {
             Message::ContactForces(m) => m.time_s,
             Message::CrackCounts(m) => m.time_s,
             Message::Summary(_) => 0.0,
+            Message::ThroatGeometry(_) => 0.0,
+            Message::Throats(m) => m.time_s,
         }
     }
 

@@ -81,6 +81,43 @@ pub struct ForceFrame {
     pub forces: ForceUpdate,
 }
 
+/// Where the throats of the pore network are, sent once after the header
+/// (topic `/pnm/throat_geometry`) so that viewers can draw them. One entry
+/// per throat in every vector, index = throat id (the producer's throat
+/// numbering, the same index as [`ThroatSaturations::saturation`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ThroatGeometry {
+    /// Centre of the lattice face the throat passes through [m].
+    pub centre_m: Vec<[f64; 3]>,
+    /// Direction of the throat: 0 = x, 1 = y, 2 = z (surface throats: 2).
+    pub axis: Vec<u8>,
+    pub radius_m: Vec<f64>,
+    /// True for a surface throat (top face, joining a top cell to the
+    /// boundary layer).
+    pub surface: Vec<bool>,
+}
+
+impl ThroatGeometry {
+    pub fn len(&self) -> usize {
+        self.centre_m.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.centre_m.is_empty()
+    }
+}
+
+/// Saturation of every throat at one frame (topic `/pnm/throats`, bulk,
+/// bincode): the full vector, index = throat id as in [`ThroatGeometry`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct ThroatSaturations {
+    /// The [`ForceFrame::seq`] this state belongs to.
+    pub seq: u64,
+    pub time_s: f64,
+    /// Liquid volume / throat volume, in [0, 1].
+    pub saturation: Vec<f32>,
+}
+
 /// Small per-frame drying record: the drying curve.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct DryingStats {

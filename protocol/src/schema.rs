@@ -76,7 +76,7 @@ macro_rules! topic_schema {
 }
 
 /// Every topic this build reads and writes.
-pub static TOPICS: [TopicSchema; 9] = [
+pub static TOPICS: [TopicSchema; 11] = [
     topic_schema!(topics::HEADER, Json, RecordingHeader, "pnm-header.json"),
     topic_schema!(topics::FORCES, Bincode, ForceFrame, "pnm-forces.json"),
     topic_schema!(topics::STATS, Json, DryingStats, "pnm-stats.json"),
@@ -101,6 +101,18 @@ pub static TOPICS: [TopicSchema; 9] = [
         "dem-crack_counts.json"
     ),
     topic_schema!(topics::SUMMARY, Json, RunSummary, "dem-summary.json"),
+    topic_schema!(
+        topics::THROAT_GEOMETRY,
+        Bincode,
+        ThroatGeometry,
+        "pnm-throat_geometry.json"
+    ),
+    topic_schema!(
+        topics::THROATS,
+        Bincode,
+        ThroatSaturations,
+        "pnm-throats.json"
+    ),
 ];
 
 /// The schema record of `topic`, if this build knows the topic.

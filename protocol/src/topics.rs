@@ -3,6 +3,8 @@
 pub const HEADER: &str = "/pnm/header";
 pub const FORCES: &str = "/pnm/forces";
 pub const STATS: &str = "/pnm/stats";
+pub const THROAT_GEOMETRY: &str = "/pnm/throat_geometry";
+pub const THROATS: &str = "/pnm/throats";
 pub const DRYING_END: &str = "/pnm/end";
 pub const BOND_BREAKS: &str = "/dem/bond_breaks";
 pub const EQUILIBRIUM: &str = "/dem/equilibrium";

@@ -44,6 +44,8 @@ fn every_topic_has_one_schema_and_no_schema_file_is_orphaned() {
         topics::CONTACT_FORCES,
         topics::CRACK_COUNTS,
         topics::SUMMARY,
+        topics::THROAT_GEOMETRY,
+        topics::THROATS,
     ];
     for topic in all {
         let s = schema::for_topic(topic).unwrap_or_else(|| panic!("{topic} has no schema"));

@@ -1,6 +1,9 @@
 //! End-to-end checks and the paper-reproduction driver. Drives the real
 //! `pnm-producer` and `dem-consumer` binaries as a user would (and their
-//! libraries for the in-process channel); owns no physics.
+//! libraries for the in-process channel and the reproduction cases); owns
+//! no physics.
 
 pub mod bins;
+pub mod paper;
+pub mod plots;
 pub mod recording;

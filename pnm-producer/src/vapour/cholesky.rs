@@ -11,10 +11,11 @@
 //! ```
 //!
 //! A node thus costs one pair of triangular solves instead of a
-//! factorisation, plus O(|U₀|·m) to assemble u with m bordered nodes. The
-//! factor is rebuilt after 8·√|U₀| bordered nodes (where assembling starts
-//! to cost more than refactorising), or after `max_bordered` nodes
-//! (0 = refactorise at every solve).
+//! factorisation, plus O(m) per value of u read with m bordered nodes: u is
+//! assembled only on the rows the caller reads (the unknowns next to
+//! menisci), not on the whole set. The factor is rebuilt after
+//! 8·√|U₀| bordered nodes, or after `max_bordered` nodes (0 = refactorise
+//! at every solve).
 
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
@@ -197,8 +198,8 @@ impl CholeskySolver {
         true
     }
 
-    /// u = x₀ − W y on U₀, y on the added nodes.
-    fn assemble(&self, u: &mut [f64]) {
+    /// y = S⁻¹ b_a' (back-substitution on the appended factor).
+    fn border_values(&self) -> Vec<f64> {
         let m = self.added.len();
         let mut y = self.z.clone();
         for i in (0..m).rev() {
@@ -209,19 +210,26 @@ impl CholeskySolver {
                 y[j] -= self.ls[row + j] * yi;
             }
         }
-        let mut x = self.x0.clone();
-        for (wj, &yj) in self.w.iter().zip(&y) {
-            if let Some(wj) = wj {
-                for (xi, wi) in x.iter_mut().zip(wj) {
-                    *xi -= wi * yj;
+        y
+    }
+
+    /// u = x₀ − W y on U₀, y on the added nodes.
+    fn write(&self, y: &[f64], node: usize, u: &mut [f64]) {
+        let c = self.base_index[node];
+        if c != NOT_IN {
+            let c = c as usize;
+            let mut x = self.x0[c];
+            for (wj, &yj) in self.w.iter().zip(y) {
+                if let Some(wj) = wj {
+                    x -= wj[c] * yj;
                 }
             }
-        }
-        for (c, &v) in self.base_nodes.iter().enumerate() {
-            u[v as usize] = x[c];
-        }
-        for (j, &v) in self.added.iter().enumerate() {
-            u[v as usize] = y[j];
+            u[node] = x;
+        } else {
+            let a = self.added_index[node];
+            if a != NOT_IN {
+                u[node] = y[a as usize];
+            }
         }
     }
 }
@@ -232,7 +240,7 @@ impl GrowingSolver for CholeskySolver {
         net: &Network,
         active: &[bool],
         new: &[u32],
-        u: &mut [f64],
+        _u: &mut [f64],
     ) -> Result<(), Error> {
         // Assembling costs |U₀|·m per solve while a factorisation costs
         // roughly |U₀|^1.5–2 (3-D nested dissection), so the balance point
@@ -256,8 +264,23 @@ impl GrowingSolver for CholeskySolver {
         if !ok {
             self.refactor(net, active)?;
         }
-        self.assemble(u);
         Ok(())
+    }
+
+    fn fill(&self, rows: Option<&[u32]>, u: &mut [f64]) {
+        let y = self.border_values();
+        match rows {
+            Some(rows) => {
+                for &i in rows {
+                    self.write(&y, i as usize, u);
+                }
+            }
+            None => {
+                for i in 0..self.n {
+                    self.write(&y, i, u);
+                }
+            }
+        }
     }
 
     fn factorisations(&self) -> u64 {

@@ -18,6 +18,7 @@
 
 mod cg;
 mod cholesky;
+mod refactor;
 
 use std::time::Instant;
 
@@ -28,13 +29,17 @@ use crate::scene::{Scene, SolverKind};
 
 pub use cg::CgSolver;
 pub use cholesky::CholeskySolver;
+pub use refactor::RefactorSolver;
 
 /// A linear solver for K[U,U] u = b[U] on a growing set U.
 pub trait GrowingSolver {
-    /// Adds `new` to the unknowns (they were at u = 0) and updates `u` on
-    /// every unknown. `active` already includes `new`.
+    /// Adds `new` to the unknowns (they were at u = 0); `active` already
+    /// includes them. May leave `u` stale until [`GrowingSolver::fill`].
     fn grow(&mut self, net: &Network, active: &[bool], new: &[u32], u: &mut [f64])
     -> Result<(), Error>;
+    /// Makes `u` exact on `rows` (every unknown for `None`). Solvers that
+    /// update all of `u` in `grow` need nothing here.
+    fn fill(&self, _rows: Option<&[u32]>, _u: &mut [f64]) {}
     /// Numeric factorisations (Cholesky) so far.
     fn factorisations(&self) -> u64 {
         0
@@ -80,6 +85,7 @@ impl VapourField {
                 u_far,
                 scene.vapour.max_bordered_nodes as usize,
             )?),
+            SolverKind::CholeskyRefactor => Box::new(RefactorSolver::new(net, u_far)?),
             SolverKind::Cg => Box::new(CgSolver::new(net, u_far, scene.vapour.cg_tolerance)),
         };
         let n = net.node_count;
@@ -102,6 +108,7 @@ impl VapourField {
             .filter(|&k| phase.state[k as usize] == NodeState::Dry)
             .collect();
         field.mark_dry(net, &initially_dry)?;
+        field.fill(None);
         Ok(field)
     }
 
@@ -139,7 +146,8 @@ impl VapourField {
     }
 
     /// Registers newly dry nodes; re-solves if the solved set grew.
-    /// Returns whether a solve ran.
+    /// Returns whether a solve ran; if so, `u` is exact only after
+    /// [`VapourField::fill`] on the rows that will be read.
     pub fn mark_dry(&mut self, net: &Network, nodes: &[u32]) -> Result<bool, Error> {
         let mut activate = std::mem::take(&mut self.scratch);
         activate.clear();
@@ -177,6 +185,13 @@ impl VapourField {
         }
         self.scratch = activate;
         Ok(solved)
+    }
+
+    /// Makes `u` exact on `rows`, or on every node for `None`.
+    pub fn fill(&mut self, rows: Option<&[u32]>) {
+        let t0 = Instant::now();
+        self.solver.fill(rows, &mut self.u);
+        self.solve_time_s += t0.elapsed().as_secs_f64();
     }
 
     pub fn active_count(&self) -> usize {

@@ -86,6 +86,8 @@ macro_rules! decode_by_topic {
             topics::CONTACT_FORCES => $decode($topic, $bytes).map(Message::ContactForces),
             topics::CRACK_COUNTS => $decode($topic, $bytes).map(Message::CrackCounts),
             topics::SUMMARY => $decode($topic, $bytes).map(Message::Summary),
+            topics::THROAT_GEOMETRY => $decode($topic, $bytes).map(Message::ThroatGeometry),
+            topics::THROATS => $decode($topic, $bytes).map(Message::Throats),
             other => Err(crate::codec::decode_error(
                 other,
                 "no message type is known for this topic",
@@ -108,6 +110,8 @@ macro_rules! with_body {
             crate::Message::ContactForces($body) => $e,
             crate::Message::CrackCounts($body) => $e,
             crate::Message::Summary($body) => $e,
+            crate::Message::ThroatGeometry($body) => $e,
+            crate::Message::Throats($body) => $e,
         }
     };
 }

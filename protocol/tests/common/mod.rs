@@ -107,6 +107,33 @@ pub fn stats(seq: u64, d: &mut Doubles) -> DryingStats {
     }
 }
 
+/// Throats of the fixture recording.
+pub const THROATS: usize = 5;
+
+pub fn throat_geometry(throats: usize, d: &mut Doubles) -> ThroatGeometry {
+    ThroatGeometry {
+        centre_m: (0..throats).map(|_| d.vec3()).collect(),
+        axis: (0..throats).map(|t| (t % 3) as u8).collect(),
+        radius_m: (0..throats).map(|_| 1.03e-7 + d.force() * 1e-3).collect(),
+        surface: (0..throats).map(|t| t + 1 == throats).collect(),
+    }
+}
+
+pub fn throat_saturations(seq: u64, throats: usize, d: &mut Doubles) -> ThroatSaturations {
+    ThroatSaturations {
+        seq,
+        time_s: seq as f64 * 0.37,
+        // One exact 0, one exact 1, the rest arbitrary f32 mantissas.
+        saturation: (0..throats)
+            .map(|t| match t {
+                0 => 0.0,
+                1 => 1.0,
+                _ => d.unit() as f32,
+            })
+            .collect(),
+    }
+}
+
 fn effects(d: &mut Doubles) -> Vec<EffectCounter> {
     vec![
         EffectCounter {
@@ -129,10 +156,14 @@ fn effects(d: &mut Doubles) -> Vec<EffectCounter> {
 /// each with its stats, DEM-side records, drying end and run summary.
 pub fn recording(frames: u64, particles: u32) -> Vec<Message> {
     let mut d = Doubles::new(frames ^ u64::from(particles));
-    let mut out = vec![Message::Header(header(particles))];
+    let mut out = vec![
+        Message::Header(header(particles)),
+        Message::ThroatGeometry(throat_geometry(THROATS, &mut d)),
+    ];
     for seq in 0..frames {
         out.push(Message::Forces(force_frame(seq, particles, &mut d)));
         out.push(Message::Stats(stats(seq, &mut d)));
+        out.push(Message::Throats(throat_saturations(seq, THROATS, &mut d)));
     }
     out.push(Message::BondBreak(BondBreak {
         bond: 7,

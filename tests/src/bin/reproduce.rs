@@ -1,0 +1,318 @@
+//! Runs a case of Kharaghani, Metzger & Tsotsas (2011) end to end and
+//! prints our numbers beside the paper's:
+//!
+//! `cargo run --release -p tests --bin reproduce -- <fig6|table2|table3|fig14|all>`
+//!
+//! Recordings, outputs and PNG plots go to `out/reproduce/<case>/`.
+
+use std::process::ExitCode;
+
+use protocol::{DryingPeriod, Message, RunSummary};
+use tests::paper::{
+    at_saturation, case_dir, consume, material_path, mean_std, produce, scene_path,
+};
+use tests::plots::{Series, line_chart};
+use tests::recording::read_all;
+
+const SATURATIONS: [f64; 10] = [1.0, 0.95, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2];
+
+fn main() -> ExitCode {
+    let case = std::env::args().nth(1).unwrap_or_default();
+    match case.as_str() {
+        "fig6" => fig6(),
+        "table2" => table2(),
+        "table3" => table3(),
+        "fig14" => fig14(),
+        "all" => {
+            fig6();
+            table2();
+            table3();
+            fig14();
+        }
+        other => {
+            eprintln!(
+                "reproduce: unknown case {other:?}; one of fig6, table2, table3, fig14, all"
+            );
+            return ExitCode::from(2);
+        }
+    }
+    ExitCode::SUCCESS
+}
+
+/// Normalised drying rate vs network saturation for each liquid regime.
+fn fig6() {
+    let dir = case_dir("fig6");
+    println!("\nFig. 6: normalised drying rate vs network saturation (5×5×10, 103 ± 1 nm)");
+    let mut curves = Vec::new();
+    for (regime, scene) in [("nonviscous", "fig7-nonviscous"), ("immobile", "fig8-immobile")] {
+        let stats = produce(
+            &scene_path(scene),
+            &[],
+            &dir.join(format!("{regime}.mcap")),
+        );
+        let first_end = stats
+            .iter()
+            .find(|s| s.period == DryingPeriod::Second)
+            .map_or(f64::NAN, |s| s.saturation);
+        let curve: Vec<(f64, f64)> = stats
+            .iter()
+            .map(|s| (s.saturation, s.normalised_rate))
+            .collect();
+        curves.push((regime, curve, first_end, stats.last().map_or(0.0, |s| s.time_s)));
+    }
+    print!("{:>10}", "S");
+    for (r, ..) in &curves {
+        print!("{r:>14}");
+    }
+    println!();
+    for s in SATURATIONS {
+        print!("{s:>10.2}");
+        for (_, c, ..) in &curves {
+            match at_saturation(c, s) {
+                Some(v) => print!("{v:>14.3}"),
+                None => print!("{:>14}", "–"),
+            }
+        }
+        println!();
+    }
+    for (r, _, first_end, t) in &curves {
+        println!("{r}: first period ends at S = {first_end:.3}; drying time {t:.4e} s");
+    }
+    println!(
+        "paper: nonviscous keeps a near-constant rate to S ≈ 0.75 (end of first period); \
+         immobile falls from the start (surface throats empty first)"
+    );
+    let series: Vec<Series> = curves
+        .iter()
+        .map(|(r, c, ..)| Series::new(r, c.clone()))
+        .collect();
+    let png = dir.join("fig6.png");
+    line_chart(
+        &png,
+        "Normalised drying rate (Fig. 6)",
+        "network saturation S [-]",
+        "drying rate / initial rate [-]",
+        &series,
+        true,
+    );
+    println!("plot: {}", png.display());
+}
+
+fn counts_line(label: &str, ours: [u64; 4], paper: [u64; 4]) {
+    print!("{label:<34}");
+    for (o, p) in ours.iter().zip(paper) {
+        print!("{:>8} ({p:>3})", o);
+    }
+    println!();
+}
+
+/// Strength of a sweep output from its set name `…bond.strength_pa=V`.
+fn swept_value(s: &RunSummary) -> f64 {
+    s.material
+        .rsplit('=')
+        .next()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(f64::NAN)
+}
+
+/// Cracks per period and kind for four bond strengths, nonviscous drying.
+fn table2() {
+    let dir = case_dir("table2");
+    let rec = dir.join("drying.mcap");
+    produce(&scene_path("table2-strength-sweep"), &[], &rec);
+    let mut runs: Vec<RunSummary> = consume(
+        &rec,
+        &[
+            "--material".into(),
+            material_path("stiff-alumina").display().to_string(),
+            "--sweep".into(),
+            "bond.strength_pa=4e3,8e3,1.6e4,2e4".into(),
+        ],
+        &dir,
+    )
+    .into_iter()
+    .map(|(_, s)| s)
+    .collect();
+    runs.sort_by(|a, b| swept_value(a).total_cmp(&swept_value(b)));
+    println!("\nTable 2: cracks of the stiff aggregate (5×5×10, nonviscous), ours (paper)");
+    print!("{:<34}", "bond strength [1e4 N/m²]");
+    for r in &runs {
+        print!("{:>14.1}", swept_value(r) / 1e4);
+    }
+    println!();
+    let pick = |f: &dyn Fn(&RunSummary) -> u64| -> [u64; 4] {
+        let v: Vec<u64> = runs.iter().map(f).collect();
+        [v[0], v[1], v[2], v[3]]
+    };
+    counts_line("first period: shear", pick(&|r| r.first_period.shear), [52, 23, 13, 10]);
+    counts_line("first period: normal", pick(&|r| r.first_period.normal), [13, 14, 2, 0]);
+    counts_line("second period: shear", pick(&|r| r.second_period.shear), [290, 197, 53, 26]);
+    counts_line("second period: normal", pick(&|r| r.second_period.normal), [162, 90, 13, 3]);
+    counts_line(
+        "total",
+        pick(&|r| r.cracks_normal + r.cracks_shear),
+        [517, 324, 81, 39],
+    );
+    let series = vec![
+        Series::new(
+            "ours",
+            runs.iter()
+                .map(|r| (swept_value(r), (r.cracks_normal + r.cracks_shear) as f64))
+                .collect(),
+        ),
+        Series::new(
+            "paper",
+            vec![(4e3, 517.0), (8e3, 324.0), (1.6e4, 81.0), (2e4, 39.0)],
+        ),
+    ];
+    let png = dir.join("table2.png");
+    line_chart(
+        &png,
+        "Cracks vs bond strength (Table 2)",
+        "bond strength [N/m²]",
+        "cracks at the end of drying",
+        &series,
+        false,
+    );
+    println!("plot: {}", png.display());
+}
+
+/// Mean ± std of crack counts over 10 seeds, 10×10×20, both regimes.
+fn table3() {
+    let dir = case_dir("table3");
+    println!("\nTable 3: cracks over 10 seeds, 10×10×20 (paper: mean ± std)");
+    let paper = [
+        ("nonviscous", [(1245.0, 57.0), (1660.0, 50.0), (2900.0, 36.0)]),
+        ("immobile", [(1490.0, 20.0), (1350.0, 29.0), (2850.0, 39.0)]),
+    ];
+    let mut rows = Vec::new();
+    for (regime, _) in &paper {
+        let (mut normal, mut shear, mut total) = (Vec::new(), Vec::new(), Vec::new());
+        for seed in 1..=10u64 {
+            let rec = dir.join(format!("{regime}-seed{seed}.mcap"));
+            produce(
+                &scene_path("table3-monte-carlo"),
+                &[
+                    format!("liquid.regime=\"{regime}\""),
+                    format!("network.seed={seed}"),
+                ],
+                &rec,
+            );
+            let out = dir.join(format!("{regime}-seed{seed}"));
+            std::fs::create_dir_all(&out).expect("create output dir");
+            let (_, s) = consume(
+                &rec,
+                &[
+                    "--material".into(),
+                    material_path("stiff-alumina").display().to_string(),
+                ],
+                &out,
+            )
+            .remove(0);
+            normal.push(s.cracks_normal as f64);
+            shear.push(s.cracks_shear as f64);
+            total.push((s.cracks_normal + s.cracks_shear) as f64);
+            eprintln!(
+                "  {regime} seed {seed}: {} normal, {} shear",
+                s.cracks_normal, s.cracks_shear
+            );
+        }
+        rows.push([mean_std(&normal), mean_std(&shear), mean_std(&total)]);
+    }
+    println!(
+        "{:<16}{:>24}{:>24}",
+        "", "nonviscous ours (paper)", "immobile ours (paper)"
+    );
+    for (i, what) in ["normal cracks", "shear cracks", "total cracks"].iter().enumerate() {
+        print!("{what:<16}");
+        for (r, (_, p)) in rows.iter().zip(&paper) {
+            print!(
+                "{:>10.0} ± {:<4.0}({:.0} ± {:.0})",
+                r[i].0, r[i].1, p[i].0, p[i].1
+            );
+        }
+        println!();
+    }
+}
+
+/// Soft gel: full capillary forces at once, then released as the surface
+/// dries: volume change over time, no cracks.
+fn fig14() {
+    let dir = case_dir("fig14");
+    let rec = dir.join("drying.mcap");
+    produce(&scene_path("fig14-soft-shrinkage"), &[], &rec);
+    let (out, s) = consume(
+        &rec,
+        &[
+            "--material".into(),
+            material_path("soft-gel").display().to_string(),
+            "--set".into(),
+            "outputs.snapshot_every_frames=1".into(),
+        ],
+        &dir,
+    )
+    .remove(0);
+    let msgs = read_all(&out);
+    let header = msgs.iter().find_map(|m| match m {
+        Message::Header(h) => Some(h.clone()),
+        _ => None,
+    });
+    let h = header.expect("header");
+    let [px, py, pz] = h.lattice.map(|n| n as usize);
+    let r = h.particle_radius_m;
+    let v0 = (px as f64 * 2.0 * r) * (py as f64 * 2.0 * r) * (pz as f64 * 2.0 * r);
+    let mut curve = Vec::new();
+    for m in &msgs {
+        if let Message::ContactForces(c) = m {
+            // Volume of the box through the outer particle centres, grown by
+            // one radius on every side: each extent from the mean position of
+            // the two opposite faces.
+            let ext = |axis: usize, n: usize| -> f64 {
+                let face = |k: usize| -> f64 {
+                    let mut sum = 0.0;
+                    let mut cnt = 0.0;
+                    for i in 0..px {
+                        for j in 0..py {
+                            for kk in 0..pz {
+                                let idx = [i, j, kk];
+                                if idx[axis] == k {
+                                    let p = i + px * (j + py * kk);
+                                    sum += c.displacement_m[p][axis];
+                                    cnt += 1.0;
+                                }
+                            }
+                        }
+                    }
+                    sum / cnt
+                };
+                n as f64 * 2.0 * r + face(n - 1) - face(0)
+            };
+            let v = ext(0, px) * ext(1, py) * ext(2, pz);
+            curve.push((c.time_s, v / v0 - 1.0));
+        }
+    }
+    println!("\nFig. 14: soft gel (10×5×5, contact bonds, strength = 2 f)");
+    println!("{:>14}{:>16}", "time [s]", "ΔV/V0 [-]");
+    let step = (curve.len() / 12).max(1);
+    for (t, dv) in curve.iter().step_by(step) {
+        println!("{t:>14.4e}{dv:>16.4e}");
+    }
+    if let Some((t, dv)) = curve.last() {
+        println!("{t:>14.4e}{dv:>16.4e}  (end)");
+    }
+    let min = curve.iter().map(|c| c.1).fold(f64::INFINITY, f64::min);
+    println!(
+        "largest shrinkage ΔV/V0 = {min:.3e}; cracks {} (paper: shrinkage then spring-back, no cracks)",
+        s.cracks_normal + s.cracks_shear
+    );
+    let png = dir.join("fig14.png");
+    line_chart(
+        &png,
+        "Soft gel: volume change (Fig. 14)",
+        "drying time [s]",
+        "ΔV / V0 [-]",
+        &[Series::new("ΔV/V0", curve)],
+        false,
+    );
+    println!("plot: {}", png.display());
+}
