@@ -91,8 +91,9 @@ pub struct Phase {
     pub wet_surface_throats: usize,
     /// Vapour flux leaving each meniscus node [kg/s] (valid for menisci).
     pub node_flux_kg_s: Vec<f64>,
-    /// Σ r² over the liquid throats of each meniscus node.
-    weight_sum: Vec<f64>,
+    /// Flux per unit split weight, q_n / Σ r², of each meniscus node; 0 for
+    /// every other node, so a throat's share needs no state test.
+    flux_per_weight: Vec<f64>,
     first_surface: usize,
     /// Split weights r² (the π cancels).
     weight: Vec<f64>,
@@ -152,7 +153,7 @@ impl Phase {
             liquid_throats: net.throat_count,
             wet_surface_throats: net.surface_throat_count(),
             node_flux_kg_s: vec![0.0; net.node_count],
-            weight_sum: vec![0.0; net.node_count],
+            flux_per_weight: vec![0.0; net.node_count],
             first_surface: net.first_surface_throat(),
             weight: net.throat_radius_m.iter().map(|r| r * r).collect(),
         }
@@ -212,6 +213,8 @@ impl Phase {
                 NodeState::Meniscus => {
                     if self.liquid_degree[n] == 0 {
                         self.state[n] = NodeState::Dry;
+                        self.flux_per_weight[n] = 0.0;
+                        self.node_flux_kg_s[n] = 0.0;
                         self.menisci.remove(n as u32);
                         out.newly_dry.push(n as u32);
                     }
@@ -268,18 +271,14 @@ impl Phase {
             }
         }
         self.node_flux_kg_s[n] = q;
-        self.weight_sum[n] = wsum;
+        self.flux_per_weight[n] = if wsum > 0.0 { q / wsum } else { 0.0 };
     }
 
     /// Flux share of a meniscus throat [kg/s]: from each of its meniscus
     /// ends, that node's flux times r²/Σr² over the node's liquid throats.
+    #[inline]
     pub fn throat_flux(&self, net: &Network, t: usize) -> f64 {
-        let w = self.weight[t];
-        net.throat_nodes[t]
-            .iter()
-            .map(|&n| n as usize)
-            .filter(|&n| self.state[n] == NodeState::Meniscus)
-            .map(|n| self.node_flux_kg_s[n] * w / self.weight_sum[n])
-            .sum()
+        let [a, b] = net.throat_nodes[t];
+        self.weight[t] * (self.flux_per_weight[a as usize] + self.flux_per_weight[b as usize])
     }
 }

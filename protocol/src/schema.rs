@@ -42,7 +42,8 @@ pub const BINCODE_LAYOUT: &str = "Bytes on the wire: bincode 2.0.1 in serde mode
 bincode::config::standard(), one value per MCAP message, no framing and no trailing bytes. \
 Little-endian. Unsigned integers (u16, u32, u64) as varints: a value below 251 is one byte; \
 otherwise a tag byte 251, 252 or 253 followed by the value as u16, u32 or u64 little-endian. \
-f64 as 8 bytes IEEE-754 little-endian (NaN and infinities allowed). bool as one byte 0 or 1. \
+u8 as one byte. f64 as 8 bytes and f32 as 4 bytes IEEE-754 little-endian (NaN and infinities \
+allowed). bool as one byte 0 or 1. \
 Strings and variable-length arrays (no minItems = maxItems below) as a varint length followed \
 by the elements; fixed-length arrays (minItems = maxItems = N) as N elements with no length. \
 Objects as their fields in the order of `properties`, without names. Enums as a varint variant \

@@ -13,7 +13,7 @@ use tests::recording::{bond_breaks, read_all, summary};
 
 /// Small but non-trivial: the paper's 5×5×10 network, dried nonviscously,
 /// with a force scale at which some but not all bonds break.
-const SCENE_SETS: &[&str] = &["--set", "forces.scale_n=2e-9"];
+const SCENE_SETS: &[&str] = &["--set", "forces.scale_n=1e-7"];
 
 fn material() -> String {
     workspace_root()
@@ -70,7 +70,7 @@ fn pipe_file_and_channel_give_identical_cracks() {
     assert!(prod.wait().unwrap().success());
 
     // 3. Through the in-process channel, both sides in this process.
-    let scene = pnm_producer::Scene::load(None, &["forces.scale_n=2e-9".to_string()]).unwrap();
+    let scene = pnm_producer::Scene::load(None, &["forces.scale_n=1e-7".to_string()]).unwrap();
     let (mut tx, mut rx) = channel(8);
     let drying = std::thread::spawn(move || {
         pnm_producer::run(&scene, &mut tx, &mut pnm_producer::Silent).unwrap()
