@@ -7,3 +7,4 @@ pub mod bins;
 pub mod paper;
 pub mod plots;
 pub mod recording;
+pub mod synthetic;

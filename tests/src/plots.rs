@@ -52,8 +52,14 @@ pub fn line_chart(
 ) {
     register_fonts();
     let finite = |v: f64| v.is_finite();
-    let xs = series.iter().flat_map(|s| s.points.iter().map(|p| p.0)).filter(|v| finite(*v));
-    let ys = series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).filter(|v| finite(*v));
+    let xs = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.0))
+        .filter(|v| finite(*v));
+    let ys = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .filter(|v| finite(*v));
     let (x0, x1) = bounds(xs);
     let (y0, y1) = bounds(ys);
     let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
@@ -77,7 +83,10 @@ pub fn line_chart(
         let c = COLOURS[i % COLOURS.len()];
         chart
             .draw_series(LineSeries::new(
-                s.points.iter().copied().filter(|p| finite(p.0) && finite(p.1)),
+                s.points
+                    .iter()
+                    .copied()
+                    .filter(|p| finite(p.0) && finite(p.1)),
                 c.stroke_width(2),
             ))
             .expect("series")
@@ -96,10 +105,16 @@ pub fn line_chart(
 }
 
 fn bounds(v: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
-    let pad = if hi > lo { 0.05 * (hi - lo) } else { lo.abs().max(1.0) * 0.05 };
+    let pad = if hi > lo {
+        0.05 * (hi - lo)
+    } else {
+        lo.abs().max(1.0) * 0.05
+    };
     (lo - pad, hi + pad)
 }

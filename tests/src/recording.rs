@@ -8,8 +8,8 @@ use protocol::{BondBreak, Message, MessageSource, RunSummary};
 /// Every message of an MCAP file, in order; panics with the reader's error
 /// (tests want to see it).
 pub fn read_all(path: &Path) -> Vec<Message> {
-    let mut src = McapSource::open_file(path)
-        .unwrap_or_else(|e| panic!("open {}: {e}", path.display()));
+    let mut src =
+        McapSource::open_file(path).unwrap_or_else(|e| panic!("open {}: {e}", path.display()));
     read_source(&mut src)
 }
 

@@ -75,7 +75,8 @@ fn pipe_file_and_channel_give_identical_cracks() {
     let drying = std::thread::spawn(move || {
         pnm_producer::run(&scene, &mut tx, &mut pnm_producer::Silent).unwrap()
     });
-    let mat = dem_consumer::material::MaterialSource::read(std::path::Path::new(&material())).unwrap();
+    let mat =
+        dem_consumer::material::MaterialSource::read(std::path::Path::new(&material())).unwrap();
     let via_channel = dir.join("via-channel.mcap");
     let mut sink = McapSink::create_file(&via_channel).unwrap();
     let items = dem_consumer::replay::source_items(&mut rx);
@@ -97,7 +98,11 @@ fn pipe_file_and_channel_give_identical_cracks() {
     // Bit-identical: compare the encoded bytes, not just float equality.
     let bytes = |v: &Vec<protocol::BondBreak>| serde_json_bytes(v);
     assert_eq!(bytes(&cracks), bytes(&bond_breaks(&pipe)), "file vs pipe");
-    assert_eq!(bytes(&cracks), bytes(&bond_breaks(&chan)), "file vs channel");
+    assert_eq!(
+        bytes(&cracks),
+        bytes(&bond_breaks(&chan)),
+        "file vs channel"
+    );
 }
 
 fn serde_json_bytes(v: &[protocol::BondBreak]) -> Vec<Vec<u8>> {

@@ -16,10 +16,12 @@ fn files(dir: &str) -> Vec<std::path::PathBuf> {
 #[test]
 fn every_scene_loads_and_validates() {
     let scenes = files("scenes");
-    assert!(scenes.len() >= 6, "scenes/ should hold the default and the paper cases");
+    assert!(
+        scenes.len() >= 6,
+        "scenes/ should hold the default and the paper cases"
+    );
     for p in scenes {
-        pnm_producer::Scene::load(Some(&p), &[])
-            .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        pnm_producer::Scene::load(Some(&p), &[]).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     }
 }
 

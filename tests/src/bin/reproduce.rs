@@ -30,9 +30,7 @@ fn main() -> ExitCode {
             fig14();
         }
         other => {
-            eprintln!(
-                "reproduce: unknown case {other:?}; one of fig6, table2, table3, fig14, all"
-            );
+            eprintln!("reproduce: unknown case {other:?}; one of fig6, table2, table3, fig14, all");
             return ExitCode::from(2);
         }
     }
@@ -44,12 +42,11 @@ fn fig6() {
     let dir = case_dir("fig6");
     println!("\nFig. 6: normalised drying rate vs network saturation (5×5×10, 103 ± 1 nm)");
     let mut curves = Vec::new();
-    for (regime, scene) in [("nonviscous", "fig7-nonviscous"), ("immobile", "fig8-immobile")] {
-        let stats = produce(
-            &scene_path(scene),
-            &[],
-            &dir.join(format!("{regime}.mcap")),
-        );
+    for (regime, scene) in [
+        ("nonviscous", "fig7-nonviscous"),
+        ("immobile", "fig8-immobile"),
+    ] {
+        let stats = produce(&scene_path(scene), &[], &dir.join(format!("{regime}.mcap")));
         let first_end = stats
             .iter()
             .find(|s| s.period == DryingPeriod::Second)
@@ -58,7 +55,12 @@ fn fig6() {
             .iter()
             .map(|s| (s.saturation, s.normalised_rate))
             .collect();
-        curves.push((regime, curve, first_end, stats.last().map_or(0.0, |s| s.time_s)));
+        curves.push((
+            regime,
+            curve,
+            first_end,
+            stats.last().map_or(0.0, |s| s.time_s),
+        ));
     }
     print!("{:>10}", "S");
     for (r, ..) in &curves {
@@ -144,10 +146,26 @@ fn table2() {
         let v: Vec<u64> = runs.iter().map(f).collect();
         [v[0], v[1], v[2], v[3]]
     };
-    counts_line("first period: shear", pick(&|r| r.first_period.shear), [52, 23, 13, 10]);
-    counts_line("first period: normal", pick(&|r| r.first_period.normal), [13, 14, 2, 0]);
-    counts_line("second period: shear", pick(&|r| r.second_period.shear), [290, 197, 53, 26]);
-    counts_line("second period: normal", pick(&|r| r.second_period.normal), [162, 90, 13, 3]);
+    counts_line(
+        "first period: shear",
+        pick(&|r| r.first_period.shear),
+        [52, 23, 13, 10],
+    );
+    counts_line(
+        "first period: normal",
+        pick(&|r| r.first_period.normal),
+        [13, 14, 2, 0],
+    );
+    counts_line(
+        "second period: shear",
+        pick(&|r| r.second_period.shear),
+        [290, 197, 53, 26],
+    );
+    counts_line(
+        "second period: normal",
+        pick(&|r| r.second_period.normal),
+        [162, 90, 13, 3],
+    );
     counts_line(
         "total",
         pick(&|r| r.cracks_normal + r.cracks_shear),
@@ -182,7 +200,10 @@ fn table3() {
     let dir = case_dir("table3");
     println!("\nTable 3: cracks over 10 seeds, 10×10×20 (paper: mean ± std)");
     let paper = [
-        ("nonviscous", [(1245.0, 57.0), (1660.0, 50.0), (2900.0, 36.0)]),
+        (
+            "nonviscous",
+            [(1245.0, 57.0), (1660.0, 50.0), (2900.0, 36.0)],
+        ),
         ("immobile", [(1490.0, 20.0), (1350.0, 29.0), (2850.0, 39.0)]),
     ];
     let mut rows = Vec::new();
@@ -223,7 +244,10 @@ fn table3() {
         "{:<16}{:>24}{:>24}",
         "", "nonviscous ours (paper)", "immobile ours (paper)"
     );
-    for (i, what) in ["normal cracks", "shear cracks", "total cracks"].iter().enumerate() {
+    for (i, what) in ["normal cracks", "shear cracks", "total cracks"]
+        .iter()
+        .enumerate()
+    {
         print!("{what:<16}");
         for (r, (_, p)) in rows.iter().zip(&paper) {
             print!(
