@@ -1,0 +1,297 @@
+//! What accuracy costs in time: sweeps the knobs that trade one for the
+//! other on a nonviscous drying and reports, for each setting, wall time
+//! and the error against the most accurate setting of the sweep.
+//!
+//! `cargo run --release -p tests --bin accuracy -- [PX PY PZ]` (default
+//! 10 10 20). Writes `out/accuracy/accuracy.png` and prints the table.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Instant;
+
+use protocol::{CrackKind, Message};
+use tests::paper::{case_dir, consume, material_path, produce, scene_path};
+use tests::plots::{Series, line_chart};
+use tests::recording::read_all;
+
+/// One point of the sweep: drying-side and mechanics-side overrides.
+struct Setting {
+    knob: &'static str,
+    label: String,
+    scene: Vec<String>,
+    material: Vec<String>,
+}
+
+fn setting(knob: &'static str, label: &str, scene: &[&str], material: &[&str]) -> Setting {
+    Setting {
+        knob,
+        label: label.to_string(),
+        scene: scene.iter().map(|s| s.to_string()).collect(),
+        material: material.iter().map(|s| s.to_string()).collect(),
+    }
+}
+
+/// What a run produced that the error measures look at.
+struct Outcome {
+    wall_s: f64,
+    normal: u64,
+    shear: u64,
+    dem_steps: u64,
+    /// Saturation at which each broken bond broke, by bond id.
+    break_saturation: BTreeMap<u32, (f64, CrackKind)>,
+    final_displacement_m: Vec<[f64; 3]>,
+    drying_time_s: f64,
+}
+
+fn outcome(path: &Path, wall_s: f64) -> Outcome {
+    let msgs = read_all(path);
+    let mut o = Outcome {
+        wall_s,
+        normal: 0,
+        shear: 0,
+        dem_steps: 0,
+        break_saturation: BTreeMap::new(),
+        final_displacement_m: Vec::new(),
+        drying_time_s: 0.0,
+    };
+    for m in msgs {
+        match m {
+            Message::BondBreak(b) => {
+                o.break_saturation.insert(b.bond, (b.saturation, b.kind));
+            }
+            Message::ContactForces(c) => o.final_displacement_m = c.displacement_m,
+            Message::Summary(s) => {
+                o.normal = s.cracks_normal;
+                o.shear = s.cracks_shear;
+                o.dem_steps = s.dem_steps_total;
+            }
+            Message::DryingEnd(d) => o.drying_time_s = d.time_s,
+            _ => {}
+        }
+    }
+    o
+}
+
+/// Bonds broken in one run and not the other, over the reference count.
+fn crack_set_error(a: &Outcome, reference: &Outcome) -> f64 {
+    let only_a = a
+        .break_saturation
+        .keys()
+        .filter(|k| !reference.break_saturation.contains_key(k))
+        .count();
+    let only_r = reference
+        .break_saturation
+        .keys()
+        .filter(|k| !a.break_saturation.contains_key(k))
+        .count();
+    (only_a + only_r) as f64 / reference.break_saturation.len().max(1) as f64
+}
+
+/// Mean |ΔS| of the break saturation over bonds broken in both runs.
+fn break_saturation_error(a: &Outcome, reference: &Outcome) -> f64 {
+    let d: Vec<f64> = a
+        .break_saturation
+        .iter()
+        .filter_map(|(k, (s, _))| {
+            reference
+                .break_saturation
+                .get(k)
+                .map(|(r, _)| (s - r).abs())
+        })
+        .collect();
+    if d.is_empty() {
+        f64::NAN
+    } else {
+        d.iter().sum::<f64>() / d.len() as f64
+    }
+}
+
+/// Relative L2 error of the final displacement field.
+fn displacement_error(a: &Outcome, reference: &Outcome) -> f64 {
+    let norm = |v: &[[f64; 3]]| v.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
+    if a.final_displacement_m.len() != reference.final_displacement_m.len() {
+        return f64::NAN;
+    }
+    let diff: Vec<[f64; 3]> = a
+        .final_displacement_m
+        .iter()
+        .zip(&reference.final_displacement_m)
+        .map(|(x, y)| [x[0] - y[0], x[1] - y[1], x[2] - y[2]])
+        .collect();
+    norm(&diff) / norm(&reference.final_displacement_m).max(f64::MIN_POSITIVE)
+}
+
+fn main() {
+    let args: Vec<u32> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    let lattice = if args.len() == 3 {
+        [args[0], args[1], args[2]]
+    } else {
+        [10, 10, 20]
+    };
+    let dir = case_dir("accuracy");
+    let lattice_set = format!(
+        "lattice.particles=[{}, {}, {}]",
+        lattice[0], lattice[1], lattice[2]
+    );
+    // The reference: frames every 0.5 % of saturation, relaxed to a tight
+    // tolerance with a generous step cap and a conservative time step.
+    let reference_scene = ["frames.delta_saturation=0.005"];
+    let reference_material = [
+        "relaxation.tolerance=1e-6",
+        "relaxation.max_steps=20000",
+        "relaxation.safety_factor=0.5",
+    ];
+    let mut settings = vec![setting(
+        "reference",
+        "ΔS 0.005, tol 1e-6, cap 20000, safety 0.5",
+        &reference_scene,
+        &reference_material,
+    )];
+    for cap in ["100", "500", "2000", "5000"] {
+        settings.push(setting(
+            "step cap",
+            &format!("cap {cap}"),
+            &[],
+            &[&format!("relaxation.max_steps={cap}")],
+        ));
+    }
+    for tol in ["1e-2", "1e-3", "1e-5"] {
+        settings.push(setting(
+            "tolerance",
+            &format!("tol {tol}, cap 20000"),
+            &[],
+            &[
+                &format!("relaxation.tolerance={tol}"),
+                "relaxation.max_steps=20000",
+            ],
+        ));
+    }
+    for sf in ["0.3", "0.95"] {
+        settings.push(setting(
+            "safety factor",
+            &format!("safety {sf}"),
+            &[],
+            &[&format!("relaxation.safety_factor={sf}")],
+        ));
+    }
+    for ms in ["10", "100"] {
+        settings.push(setting(
+            "mass scaling",
+            &format!("mass ×{ms}"),
+            &[],
+            &[&format!("relaxation.mass_scaling={ms}")],
+        ));
+    }
+    for ds in ["0.05", "0.02"] {
+        settings.push(setting(
+            "frame policy",
+            &format!("ΔS {ds}"),
+            &[&format!("frames.delta_saturation={ds}")],
+            &[],
+        ));
+    }
+    settings.push(setting(
+        "frame policy",
+        "force change 2e-8 N",
+        &[
+            "frames.policy=\"force_change\"",
+            "frames.force_change_n=2e-8",
+        ],
+        &[],
+    ));
+
+    let mut results: Vec<(Setting, Outcome)> = Vec::new();
+    for (i, s) in settings.into_iter().enumerate() {
+        let mut scene = vec![lattice_set.clone()];
+        scene.extend(s.scene.iter().cloned());
+        let rec = dir.join(format!("drying-{i}.mcap"));
+        produce(&scene_path("table2-strength-sweep"), &scene, &rec);
+        let out = dir.join(format!("run-{i}"));
+        std::fs::create_dir_all(&out).expect("create run dir");
+        let mut args = vec![
+            "--material".to_string(),
+            material_path("stiff-alumina").display().to_string(),
+            "--threads".into(),
+            "1".into(),
+        ];
+        for m in &s.material {
+            args.push("--set".into());
+            args.push(m.clone());
+        }
+        let t0 = Instant::now();
+        let (path, _) = consume(&rec, &args, &out).remove(0);
+        let wall = t0.elapsed().as_secs_f64();
+        eprintln!("  {:<14} {:<44} {:>8.1} s", s.knob, s.label, wall);
+        let o = outcome(&path, wall);
+        results.push((s, o));
+    }
+
+    let reference = &results[0].1;
+    println!(
+        "\nAccuracy vs time, {}×{}×{} nonviscous, Table 1 material (reference = first row)",
+        lattice[0], lattice[1], lattice[2]
+    );
+    println!(
+        "{:<14} {:<44} {:>8} {:>10} {:>7} {:>7} {:>10} {:>10} {:>10}",
+        "knob",
+        "setting",
+        "wall s",
+        "DEM steps",
+        "normal",
+        "shear",
+        "crack set",
+        "|ΔS| brk",
+        "disp L2"
+    );
+    let mut points = Vec::new();
+    for (s, o) in &results {
+        let set_err = crack_set_error(o, reference);
+        println!(
+            "{:<14} {:<44} {:>8.1} {:>10} {:>7} {:>7} {:>10.3} {:>10.4} {:>10.3e}",
+            s.knob,
+            s.label,
+            o.wall_s,
+            o.dem_steps,
+            o.normal,
+            o.shear,
+            set_err,
+            break_saturation_error(o, reference),
+            displacement_error(o, reference),
+        );
+        points.push((o.wall_s, set_err));
+        assert_eq!(
+            o.drying_time_s, reference.drying_time_s,
+            "frame policy must not change drying"
+        );
+    }
+    println!(
+        "(crack set = bonds broken in one run but not the other / reference cracks; \
+         |ΔS| brk = mean difference of the saturation at break; disp L2 = relative L2 \
+         error of the final displacement field; drying time is {:.4e} s in every row)",
+        reference.drying_time_s
+    );
+    let mut by_knob: BTreeMap<&str, Vec<(f64, f64)>> = BTreeMap::new();
+    for ((s, _), p) in results.iter().zip(points) {
+        by_knob.entry(s.knob).or_default().push(p);
+    }
+    let series: Vec<Series> = by_knob
+        .into_iter()
+        .map(|(k, mut v)| {
+            v.sort_by(|a, b| a.0.total_cmp(&b.0));
+            Series::new(k, v)
+        })
+        .collect();
+    let png = dir.join("accuracy.png");
+    line_chart(
+        &png,
+        "What accuracy costs in time",
+        "wall time [s]",
+        "crack-set error vs reference [-]",
+        &series,
+        false,
+    );
+    println!("plot: {}", png.display());
+}
