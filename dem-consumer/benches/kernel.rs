@@ -45,9 +45,9 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// Capillary force scale for the benchmark loads [N]: a few times the
-/// Table 1 bond strength σ̄_c A ≈ 1.1e-9 N, so that bonds break.
-const FORCE_SCALE_N: f64 = 2e-9;
+/// Capillary force scale for the benchmark loads [N]: ~10× the Table 1
+/// bond strength σ̄_c A ≈ 1.1e-9 N, so that bonds break during the drying.
+const FORCE_SCALE_N: f64 = 1e-8;
 
 fn loaded(dims: [usize; 3], text: &str, threads: usize) -> Dem {
     let m = source(text, &[]).resolve(R, FORCE_SCALE_N).unwrap();
@@ -202,7 +202,7 @@ fn main() {
     let t = Instant::now();
     let (out, summary) = run(msgs, &source(ALUMINA, &[]), 1);
     let wall = t.elapsed().as_secs_f64();
-    report_relaxation(&out, &summary, wall);
+    report_relaxation(&out, &summary, wall, true);
 
     if let Ok(path) = std::env::var("DEM_BENCH_RECORDING") {
         println!("\n## Full coupled run: {path} against Table 1, 1 thread\n");
@@ -216,11 +216,16 @@ fn main() {
             1,
         );
         let wall = t.elapsed().as_secs_f64();
-        report_relaxation(&sink.messages, &summary, wall);
+        report_relaxation(&sink.messages, &summary, wall, false);
     }
 }
 
-fn report_relaxation(out: &[Message], summary: &protocol::RunSummary, wall: f64) {
+fn report_relaxation(
+    out: &[Message],
+    summary: &protocol::RunSummary,
+    wall: f64,
+    extrapolate: bool,
+) {
     let mut steps: Vec<u64> = out
         .iter()
         .filter_map(|m| match m {
@@ -251,10 +256,19 @@ fn report_relaxation(out: &[Message], summary: &protocol::RunSummary, wall: f64)
         wall,
         wall / n as f64
     );
+    let bonds = summary.bonds_total as f64;
     println!(
-        "\nA full 10×10×20 drying has ≈ 4 300 frames: at {:.4} s/frame that is ≈ {:.0} s of mechanics on one core.",
-        wall / n as f64,
-        4300.0 * wall / n as f64
+        "\nDEM steps {} in {:.2} s: {:.3e} bond-steps/s including records.",
+        summary.dem_steps_total,
+        wall,
+        bonds * summary.dem_steps_total as f64 / wall,
     );
+    if extrapolate {
+        println!(
+            "A full 10×10×20 drying has ≈ 4 300 frames: at {:.4} s/frame (500-step cap) that is ≈ {:.0} s of mechanics on one core.",
+            wall / n as f64,
+            4300.0 * wall / n as f64
+        );
+    }
     println!("status: {}", summary.status);
 }

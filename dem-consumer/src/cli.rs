@@ -211,7 +211,13 @@ fn fan_out(
                 std::thread::Builder::new()
                     .name(set.name.clone())
                     .spawn_scoped(s, move || {
-                        replay_with(channel_items(rx), set, sink.as_mut(), kernel_threads, timing)
+                        replay_with(
+                            channel_items(rx),
+                            set,
+                            sink.as_mut(),
+                            kernel_threads,
+                            timing,
+                        )
                     })
                     .expect("spawn a replay thread")
             })

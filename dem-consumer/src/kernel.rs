@@ -1,23 +1,24 @@
-//! One explicit DEM step, fused into a single pass over the particles.
+//! One explicit DEM step, fused into a single pass over the lattice.
 //!
 //! Bonds live in slots by direction (`j = i + stride`, no index arrays).
-//! Walking particles in index order, particle `p` first evaluates its own
-//! (up to three) slots — contact law, friction, contact/parallel bond,
-//! viscous damping, breakage — which read the *old* state of `p` and of its
-//! upper neighbours (not yet integrated: they come later), then *gathers*
-//! the outputs of its slots and of the slots below it (evaluated earlier in
-//! this pass) in a fixed order, applies local damping and integrates
-//! (leapfrog). Every slot writes only its own state and output.
+//! The pass walks the particle rows (fixed y and z) in index order. For
+//! each row it first evaluates the row's own slots, one direction at a time
+//! — contact law, friction, contact/parallel bond, viscous damping,
+//! breakage — from the *old* state (the row is integrated after them, the
+//! rows and layers above later); then every particle of the row *gathers*
+//! the outputs of its own slots and of the slots below it (evaluated
+//! earlier in this pass) in a fixed order, applies local damping and is
+//! integrated (leapfrog). Every slot writes only its own state and output.
 //!
 //! Threads split the lattice into slabs of z-layers. The z-bonds crossing a
-//! slab boundary are evaluated first (sequentially, one layer of bonds),
-//! then every slab runs the fused pass on its own particles; the boundary
-//! outputs are read-only shared. The arithmetic of every slot and every
-//! particle is the same for any slab split, and partial sums are kept per
-//! layer and reduced in layer order, so results are bit-identical for any
-//! thread count. Which effects run is chosen by const generics: a disabled
-//! effect's code is not in the instantiated loop. Nothing here allocates
-//! (break lists are reserved up front).
+//! slab boundary are evaluated first (one layer of bonds), then every slab
+//! runs the fused pass on its own particles; the boundary outputs are
+//! read-only shared. The arithmetic of every slot and every particle is the
+//! same for any slab split, and partial sums are kept per layer and reduced
+//! in layer order, so results are bit-identical for any thread count. Which
+//! effects run is chosen by const generics: a disabled effect's code is not
+//! in the instantiated loop. Nothing here allocates (break lists are
+//! reserved up front).
 
 use protocol::CrackKind;
 
@@ -470,70 +471,83 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
         // z-slots of this layer: computed here, or already (boundary).
         let z_here = k + 1 < dims[2] && (k + 1 < s.k1 || s.z_top.is_none());
         for iy in 0..py {
-            for ix in 0..px {
-                let l = lk * layer + iy * px + ix;
-                let (ui, vi, wi) = (s.u[l], s.v[l], s.w[l]);
-                // Own slots.
-                if ix + 1 < px {
-                    let j = l + 1;
-                    let o = slot::<MODEL, ROT, VISC>(
-                        h,
-                        0,
-                        ui,
-                        s.u[j],
-                        vi,
-                        s.v[j],
-                        wi,
-                        s.w[j],
-                        s.x.state(l),
-                    );
-                    if let Some(c) = o.crack {
-                        breaks.push(slot_break(0, base + l, c, ui, s.u[j]));
-                    }
-                    s.x.put::<ROT>(l, &o);
-                    sums.force_n[0] += o.elastic;
-                    sums.friction += o.friction;
+            let row = lk * layer + iy * px;
+            // The row's own slots, one direction at a time (small loop
+            // bodies spill less); they read only the old state: the row is
+            // integrated after them, the rows above later.
+            for ix in 0..px - 1 {
+                let l = row + ix;
+                let j = l + 1;
+                let (ui, uj) = (s.u[l], s.u[j]);
+                let o = slot::<MODEL, ROT, VISC>(
+                    h,
+                    0,
+                    ui,
+                    uj,
+                    s.v[l],
+                    s.v[j],
+                    s.w[l],
+                    s.w[j],
+                    s.x.state(l),
+                );
+                if let Some(c) = o.crack {
+                    breaks.push(slot_break(0, base + l, c, ui, uj));
                 }
-                if iy + 1 < py {
+                s.x.put::<ROT>(l, &o);
+                sums.force_n[0] += o.elastic;
+                sums.friction += o.friction;
+            }
+            if iy + 1 < py {
+                for ix in 0..px {
+                    let l = row + ix;
                     let j = l + px;
+                    let (ui, uj) = (s.u[l], s.u[j]);
                     let o = slot::<MODEL, ROT, VISC>(
                         h,
                         1,
                         ui,
-                        s.u[j],
-                        vi,
+                        uj,
+                        s.v[l],
                         s.v[j],
-                        wi,
+                        s.w[l],
                         s.w[j],
                         s.y.state(l),
                     );
                     if let Some(c) = o.crack {
-                        breaks.push(slot_break(1, base + l, c, ui, s.u[j]));
+                        breaks.push(slot_break(1, base + l, c, ui, uj));
                     }
                     s.y.put::<ROT>(l, &o);
                     sums.force_n[1] += o.elastic;
                     sums.friction += o.friction;
                 }
-                if z_here {
+            }
+            if z_here {
+                for ix in 0..px {
+                    let l = row + ix;
                     let j = l + layer;
+                    let (ui, uj) = (s.u[l], s.u[j]);
                     let o = slot::<MODEL, ROT, VISC>(
                         h,
                         2,
                         ui,
-                        s.u[j],
-                        vi,
+                        uj,
+                        s.v[l],
                         s.v[j],
-                        wi,
+                        s.w[l],
                         s.w[j],
                         s.z.state(l),
                     );
                     if let Some(c) = o.crack {
-                        breaks.push(slot_break(2, base + l, c, ui, s.u[j]));
+                        breaks.push(slot_break(2, base + l, c, ui, uj));
                     }
                     s.z.put::<ROT>(l, &o);
                     sums.force_n[2] += o.elastic;
                     sums.friction += o.friction;
                 }
+            }
+            for ix in 0..px {
+                let l = row + ix;
+                let (ui, vi, wi) = (s.u[l], s.v[l], s.w[l]);
 
                 // Gather, in a fixed order: external; below z, y, x; own x, y, z.
                 let mut f = s.f_ext[l];

@@ -402,3 +402,31 @@ fn soft_gel_shrinks_and_springs_back_without_cracks() {
         reports[0].max_displacement_m
     );
 }
+
+#[test]
+fn forces_far_above_the_strength_break_everything_and_stay_finite() {
+    // Hard case: capillary forces 10³× the bond strength σ̄_c A. Every bond
+    // may break and particles fly apart; the state must stay finite and the
+    // run must end cleanly.
+    let f = 1e3 * 1.6e4 * std::f64::consts::PI * (0.5858 * R).powi(2);
+    let input = drying_input([4, 4, 8], f, 4);
+    let (out, s) = run(input, &source(ALUMINA, &[]), 1);
+    assert_eq!(s.status, "complete");
+    assert!(s.broken_fraction > 0.5, "{}", s.broken_fraction);
+    for m in &out {
+        match m {
+            Message::Equilibrium(e) => {
+                assert!(e.unbalanced_ratio.is_finite() && e.kinetic_energy_j.is_finite());
+                assert!(e.max_displacement_m.is_finite());
+            }
+            Message::ContactForces(c) => {
+                assert!(c.displacement_m.iter().flatten().all(|x| x.is_finite()));
+                assert!(c.normal_force_n.iter().all(|x| x.is_finite()));
+            }
+            Message::BondBreak(b) => {
+                assert!(b.normal_stress_pa.is_finite() && b.shear_stress_pa.is_finite());
+            }
+            _ => {}
+        }
+    }
+}

@@ -16,6 +16,18 @@ use std::time::Instant;
 use crate::network::{NO_THROAT, Network};
 use crate::phase::{NodeState, Phase};
 
+/// What an emptying did to the cluster of the emptied throat.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Change {
+    /// The cluster lives on unsplit (it may have shrunk).
+    Same(u32),
+    /// The throat was the cluster's last: the label is gone.
+    Vanished(u32),
+    /// The cluster kept its label for one piece; the others are in
+    /// [`Clusters::new_pieces`].
+    Split(u32),
+}
+
 /// Label of a throat that holds no liquid.
 pub const NO_CLUSTER: u32 = u32::MAX;
 
@@ -27,6 +39,8 @@ pub struct Clusters {
     stamp: Vec<u32>,
     owner: Vec<u32>,
     epoch: u32,
+    pieces: Vec<u32>,
+    piece_throats: Vec<Vec<u32>>,
     /// Throats visited by labelling and split searches.
     pub work: u64,
     pub time_s: f64,
@@ -67,6 +81,8 @@ impl Clusters {
             stamp: vec![0; net.throat_count],
             owner: vec![0; net.throat_count],
             epoch: 0,
+            pieces: Vec::new(),
+            piece_throats: Vec::new(),
             time_s: t0.elapsed().as_secs_f64(),
         }
     }
@@ -91,10 +107,18 @@ impl Clusters {
 
     /// Updates the labels after throat `t` emptied; `newly_gas` are its end
     /// nodes that turned gas in that emptying. `phase` is already updated.
-    pub fn on_emptied(&mut self, net: &Network, phase: &Phase, t: usize, newly_gas: &[u32]) {
+    pub fn on_emptied(
+        &mut self,
+        net: &Network,
+        phase: &Phase,
+        t: usize,
+        newly_gas: &[u32],
+    ) -> Change {
         let t0 = Instant::now();
         let old = self.label[t];
         self.label[t] = NO_CLUSTER;
+        self.pieces.clear();
+        self.piece_throats.clear();
         let mut seeds: Vec<u32> = Vec::new();
         for &n in newly_gas {
             for k in net.neighbours(n as usize) {
@@ -105,13 +129,32 @@ impl Clusters {
                 }
             }
         }
-        if seeds.is_empty() {
+        let change = if seeds.is_empty() {
             // t touched no other liquid through a liquid node: it was alone.
             self.live -= 1;
+            Change::Vanished(old)
         } else if seeds.len() > 1 {
             self.split(net, phase, &seeds);
-        }
+            if self.pieces.is_empty() {
+                Change::Same(old)
+            } else {
+                Change::Split(old)
+            }
+        } else {
+            Change::Same(old)
+        };
         self.time_s += t0.elapsed().as_secs_f64();
+        change
+    }
+
+    /// Clusters split off by the last [`Clusters::on_emptied`]: their labels
+    /// and, for each, its throats (`piece_throats(i)`).
+    pub fn new_pieces(&self) -> &[u32] {
+        &self.pieces
+    }
+
+    pub fn piece_throats(&self, i: usize) -> &[u32] {
+        &self.piece_throats[i]
     }
 
     fn split(&mut self, net: &Network, phase: &Phase, seeds: &[u32]) {
@@ -183,13 +226,17 @@ impl Clusters {
                     let id = self.next_id;
                     self.next_id += 1;
                     self.live += 1;
+                    let mut members = Vec::new();
                     for i in 0..k {
                         if find(&mut group, i) == r {
                             for &x in &queue[i] {
                                 self.label[x as usize] = id;
                             }
+                            members.extend_from_slice(&queue[i]);
                         }
                     }
+                    self.pieces.push(id);
+                    self.piece_throats.push(members);
                 }
                 return;
             }

@@ -227,10 +227,9 @@ impl Phase {
     }
 
     /// Updates the vapour flux leaving meniscus nodes from the field `u`
-    /// (Φ − Φ*, zero off the unknowns): every meniscus after a re-solve
-    /// (`all`), otherwise only `nodes`, the ends of throats that just
-    /// emptied (nothing else changes without a re-solve). Returns the total
-    /// evaporation rate [kg/s].
+    /// (Φ − Φ*, zero off the unknowns): every meniscus (`all`), or only
+    /// those of `nodes` (the caller knows which can have changed). Returns
+    /// the total evaporation rate [kg/s].
     pub fn refresh_fluxes(
         &mut self,
         net: &Network,

@@ -15,7 +15,7 @@ use protocol::{DryingPeriod, EffectCounter, PeriodTracker};
 use crate::error::Error;
 use crate::network::Network;
 use crate::phase::{Emptied, Phase};
-use crate::regime::{self, Regime};
+use crate::regime::{self, FluxChange, Regime};
 use crate::scene::Scene;
 use crate::vapour::VapourField;
 
@@ -44,6 +44,8 @@ pub struct Simulation {
     newly_dry: Vec<u32>,
     ends: Vec<u32>,
     rows: Vec<u32>,
+    /// Menisci next to a solved node (their flux changes with a re-solve).
+    near_solved: Vec<u32>,
     stamp: Vec<u32>,
     stamp_epoch: u32,
 }
@@ -76,6 +78,7 @@ impl Simulation {
             newly_dry: Vec::new(),
             ends: Vec::new(),
             rows: Vec::new(),
+            near_solved: Vec::new(),
             stamp: Vec::new(),
             stamp_epoch: 0,
         };
@@ -96,27 +99,37 @@ impl Simulation {
         Ok(sim)
     }
 
-    /// Meniscus fluxes and regime rates for the current state: all fluxes
-    /// after a re-solve, else those at the ends of the throats that emptied.
-    fn update_rates(&mut self, resolved: bool) {
+    /// Meniscus fluxes and regime rates for the current state. Only the
+    /// menisci whose flux can have changed are recomputed: the ends of the
+    /// throats that emptied and, after a re-solve, the menisci next to a
+    /// solved node (every other meniscus neighbours only Φ* nodes).
+    fn update_rates(&mut self, first: bool) {
         if self.phase.liquid_throats == 0 {
             self.rate_kg_s = 0.0;
             self.rates.clear();
             return;
         }
+        self.ends.extend_from_slice(&self.near_solved);
         self.rate_kg_s = self.phase.refresh_fluxes(
             &self.net,
             &self.vapour.u,
             self.vapour.u_far,
-            resolved,
+            first,
             &self.ends,
         );
-        self.regime.rates(&self.net, &self.phase, &mut self.rates);
+        let changed = if first {
+            FluxChange::All
+        } else {
+            FluxChange::Nodes(&self.ends)
+        };
+        self.regime
+            .rates(&self.net, &self.phase, changed, &mut self.rates);
     }
 
     /// Makes the vapour field exact where fluxes read it: the unknowns next
-    /// to a meniscus. (Until the next re-solve no other value is read: a
-    /// node that turns gas without a re-solve has no dry neighbour.)
+    /// to a meniscus (until the next re-solve no other value is read: a
+    /// node that turns gas without a re-solve has no dry neighbour).
+    /// Collects those menisci in `near_solved`.
     fn fill_read_rows(&mut self) {
         self.stamp_epoch = self.stamp_epoch.wrapping_add(1);
         if self.stamp_epoch == 0 {
@@ -125,12 +138,19 @@ impl Simulation {
         }
         self.rows.clear();
         for &n in self.phase.menisci.as_slice() {
+            let mut near = false;
             for k in self.net.neighbours(n as usize) {
                 let j = self.net.adj_node[k];
-                if self.vapour.active[j as usize] && self.stamp[j as usize] != self.stamp_epoch {
-                    self.stamp[j as usize] = self.stamp_epoch;
-                    self.rows.push(j);
+                if self.vapour.active[j as usize] {
+                    near = true;
+                    if self.stamp[j as usize] != self.stamp_epoch {
+                        self.stamp[j as usize] = self.stamp_epoch;
+                        self.rows.push(j);
+                    }
                 }
+            }
+            if near {
+                self.near_solved.push(n);
             }
         }
         self.vapour.fill(Some(&self.rows));
@@ -204,10 +224,11 @@ impl Simulation {
         }
         // Once dry, no vapour field is needed any more.
         let resolved = !self.is_dry() && self.vapour.mark_dry(&self.net, &self.newly_dry)?;
+        self.near_solved.clear();
         if resolved {
             self.fill_read_rows();
         }
-        self.update_rates(resolved);
+        self.update_rates(false);
         self.period = self.periods.classify(self.normalised_rate());
         Ok(())
     }

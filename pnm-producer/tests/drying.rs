@@ -178,3 +178,40 @@ fn zero_std_is_deterministic_and_dries() {
         assert!(a.end.events <= a.header.throat_count as u64);
     }
 }
+
+/// The nonviscous regime's incremental bookkeeping (cluster sums by deltas,
+/// invasion throats from heaps) equals a from-scratch evaluation at every
+/// event: full relabel, sum of meniscus shares per cluster, widest
+/// gas-touching throat (lowest index on ties).
+#[test]
+fn nonviscous_rates_equal_a_from_scratch_evaluation_at_every_event() {
+    use std::collections::BTreeMap;
+    use pnm_producer::clusters::brute_force_labels;
+    for std in [1e-9, 0.0] {
+        let mut s = scene([6, 5, 9], RegimeKind::Nonviscous);
+        s.network.throat_radius_std_m = std;
+        let mut sim = Simulation::new(&s).unwrap();
+        while !sim.is_dry() {
+            let labels = brute_force_labels(&sim.net, &sim.phase);
+            let mut per: BTreeMap<u32, (f64, u32)> = BTreeMap::new();
+            for &t in sim.phase.meniscus_throats.as_slice() {
+                let q = sim.phase.throat_flux(&sim.net, t as usize);
+                let e = per.entry(labels[t as usize]).or_insert((0.0, t));
+                e.0 += q;
+                let (rb, rt) = (sim.net.throat_radius_m[e.1 as usize], sim.net.throat_radius_m[t as usize]);
+                if rt > rb || (rt == rb && t < e.1) {
+                    e.1 = t;
+                }
+            }
+            let expect: BTreeMap<u32, f64> = per.values().filter(|v| v.0 > 0.0).map(|v| (v.1, v.0)).collect();
+            let got: BTreeMap<u32, f64> = sim.rates().iter().copied().collect();
+            assert_eq!(got.keys().collect::<Vec<_>>(), expect.keys().collect::<Vec<_>>(), "event {}: invasion throats", sim.events());
+            for (t, q) in &expect {
+                assert!((got[t] - q).abs() <= 1e-12 * q, "event {}: throat {t} rate {} vs {q}", sim.events(), got[t]);
+            }
+            let distinct: std::collections::BTreeSet<u32> = labels.iter().copied().filter(|&l| l != u32::MAX).collect();
+            assert_eq!(sim.cluster_count() as usize, distinct.len(), "cluster count");
+            sim.step().unwrap();
+        }
+    }
+}

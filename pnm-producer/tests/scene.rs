@@ -72,6 +72,7 @@ fn scene_file_relative_radii_path_is_taken_from_its_directory() {
     std::fs::create_dir_all(&dir).unwrap();
     let p = dir.join("s.toml");
     std::fs::write(&p, "[network]\nradii_file = \"r.txt\"\n").unwrap();
+    std::fs::write(dir.join("r.txt"), "1e-7\n".repeat(360)).unwrap();
     let s = Scene::load(Some(&p), &[]).unwrap();
     assert_eq!(s.network.radii_file.as_deref(), Some(dir.join("r.txt").to_str().unwrap()));
     let err = Scene::load(Some(&dir.join("missing.toml")), &[]).unwrap_err().to_string();

@@ -4,7 +4,7 @@
 
 use protocol::EffectCounter;
 
-use super::{CLUSTER_LABELLING, Regime};
+use super::{CLUSTER_LABELLING, FluxChange, Regime};
 use crate::network::Network;
 use crate::phase::{Emptied, Phase};
 
@@ -16,7 +16,14 @@ impl Regime for Immobile {
         "immobile"
     }
 
-    fn rates(&mut self, net: &Network, phase: &Phase, out: &mut Vec<(u32, f64)>) {
+    fn rates(
+        &mut self,
+        net: &Network,
+        phase: &Phase,
+        _changed: FluxChange<'_>,
+        out: &mut Vec<(u32, f64)>,
+    ) {
+        // Every meniscus throat drains, so every one is visited anyway.
         out.clear();
         for &t in phase.meniscus_throats.as_slice() {
             let q = phase.throat_flux(net, t as usize);

@@ -21,12 +21,27 @@ use crate::network::Network;
 use crate::phase::{Emptied, Phase};
 use crate::scene::RegimeKind;
 
+/// Which meniscus fluxes changed since the last [`Regime::rates`].
+#[derive(Debug, Clone, Copy)]
+pub enum FluxChange<'a> {
+    /// All of them (after a vapour re-solve, and on the first call).
+    All,
+    /// Only the shares of throats at these nodes.
+    Nodes(&'a [u32]),
+}
+
 pub trait Regime {
     fn name(&self) -> &'static str;
 
     /// Rates of liquid loss [kg/s] per throat (negative = refilling) for the
     /// current state. The phase fluxes are up to date.
-    fn rates(&mut self, net: &Network, phase: &Phase, out: &mut Vec<(u32, f64)>);
+    fn rates(
+        &mut self,
+        net: &Network,
+        phase: &Phase,
+        changed: FluxChange<'_>,
+        out: &mut Vec<(u32, f64)>,
+    );
 
     /// Throat `t` emptied; `phase` is already updated, `changed` holds the
     /// nodes that changed state in this emptying.

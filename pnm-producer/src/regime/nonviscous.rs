@@ -5,34 +5,122 @@
 //! lower throat index, so equal radii (std = 0) stay deterministic. A
 //! partly drained throat can lose that role when a split exposes a wider
 //! one; it then keeps its liquid until it is the widest again.
+//!
+//! Bookkeeping is incremental: each cluster keeps its summed flux (updated
+//! by the change of each throat's share; recomputed from scratch after a
+//! split and every 64 events, so round-off cannot accumulate) and a
+//! max-heap of its gas-touching throats (stale entries are dropped when
+//! they surface).
+
+use std::cmp::{Ordering, Reverse};
+use std::collections::BinaryHeap;
 
 use protocol::EffectCounter;
 
-use super::{CLUSTER_LABELLING, Regime};
-use crate::clusters::Clusters;
-use crate::network::Network;
-use crate::phase::{Emptied, Phase};
+use super::{CLUSTER_LABELLING, FluxChange, Regime};
+use crate::clusters::{Change, Clusters, NO_CLUSTER};
+use crate::network::{NO_THROAT, Network};
+use crate::phase::{Emptied, IndexSet, Phase};
+
+/// Heap key: widest first, then lowest throat index.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Candidate {
+    radius_m: f64,
+    throat: Reverse<u32>,
+}
+
+impl Eq for Candidate {}
+
+impl PartialOrd for Candidate {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Candidate {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.radius_m
+            .total_cmp(&other.radius_m)
+            .then(self.throat.cmp(&other.throat))
+    }
+}
 
 pub struct Nonviscous {
     clusters: Clusters,
-    /// Per cluster label: summed flux and the invasion throat (scratch).
+    /// Summed meniscus flux per cluster label [kg/s].
     rate: Vec<f64>,
-    invader: Vec<u32>,
-    touched: Vec<u32>,
+    /// Gas-touching throats per cluster label.
+    heap: Vec<BinaryHeap<Candidate>>,
+    /// The share of each meniscus throat currently counted in `rate`.
+    counted: Vec<f64>,
+    /// Labels holding liquid.
+    live: IndexSet,
+    /// Set by an emptying that split a cluster: recompute all sums.
+    recount: bool,
+    /// Delta updates since the last full recount.
+    deltas: u32,
 }
+
+/// Delta updates allowed between full recounts (bounds round-off drift).
+const RECOUNT_EVERY: u32 = 64;
 
 impl Nonviscous {
     pub fn new(net: &Network, phase: &Phase) -> Self {
-        Self {
-            clusters: Clusters::label_all(net, phase),
-            rate: Vec::new(),
-            invader: Vec::new(),
-            touched: Vec::new(),
+        let clusters = Clusters::label_all(net, phase);
+        let mut live = IndexSet::new(net.throat_count + 1);
+        let mut heap = Vec::new();
+        for c in 0..clusters.id_bound() {
+            live.insert(c as u32);
+            heap.push(BinaryHeap::new());
         }
+        let mut nv = Self {
+            rate: vec![0.0; clusters.id_bound()],
+            clusters,
+            heap,
+            counted: vec![0.0; net.throat_count],
+            live,
+            recount: true,
+            deltas: 0,
+        };
+        for &t in phase.meniscus_throats.as_slice() {
+            nv.push(net, t);
+        }
+        nv
     }
 
     pub fn clusters(&self) -> &Clusters {
         &self.clusters
+    }
+
+    fn push(&mut self, net: &Network, t: u32) {
+        let c = self.clusters.label(t as usize);
+        if c != NO_CLUSTER {
+            self.heap[c as usize].push(Candidate {
+                radius_m: net.throat_radius_m[t as usize],
+                throat: Reverse(t),
+            });
+        }
+    }
+
+    fn ensure_label(&mut self, c: u32) {
+        let c = c as usize;
+        if self.rate.len() <= c {
+            self.rate.resize(c + 1, 0.0);
+            self.heap.resize_with(c + 1, BinaryHeap::new);
+        }
+    }
+
+    /// The widest gas-touching throat of cluster c (dropping stale entries).
+    fn invader(&mut self, phase: &Phase, c: u32) -> Option<u32> {
+        let heap = &mut self.heap[c as usize];
+        while let Some(top) = heap.peek() {
+            let t = top.throat.0;
+            if phase.wet[t as usize] && self.clusters.label(t as usize) == c {
+                return Some(t);
+            }
+            heap.pop();
+        }
+        None
     }
 }
 
@@ -41,41 +129,88 @@ impl Regime for Nonviscous {
         "nonviscous"
     }
 
-    fn rates(&mut self, net: &Network, phase: &Phase, out: &mut Vec<(u32, f64)>) {
-        out.clear();
-        let bound = self.clusters.id_bound();
-        if self.rate.len() < bound {
-            self.rate.resize(bound, 0.0);
-            self.invader.resize(bound, u32::MAX);
-        }
-        self.touched.clear();
-        let r = &net.throat_radius_m;
-        for &t in phase.meniscus_throats.as_slice() {
-            let c = self.clusters.label(t as usize) as usize;
-            let best = self.invader[c];
-            if best == u32::MAX {
-                self.touched.push(c as u32);
-                self.invader[c] = t;
-                self.rate[c] = 0.0;
-            } else {
-                let (rb, rt) = (r[best as usize], r[t as usize]);
-                if rt > rb || (rt == rb && t < best) {
-                    self.invader[c] = t;
+    fn rates(
+        &mut self,
+        net: &Network,
+        phase: &Phase,
+        changed: FluxChange<'_>,
+        out: &mut Vec<(u32, f64)>,
+    ) {
+        match changed {
+            FluxChange::Nodes(nodes) if !self.recount && self.deltas < RECOUNT_EVERY => {
+                self.deltas += 1;
+                for &n in nodes {
+                    for k in net.neighbours(n as usize) {
+                        let t = net.adj_throat[k];
+                        if t == NO_THROAT || !phase.meniscus_throats.contains(t) {
+                            continue;
+                        }
+                        let q = phase.throat_flux(net, t as usize);
+                        let c = self.clusters.label(t as usize) as usize;
+                        self.rate[c] += q - self.counted[t as usize];
+                        self.counted[t as usize] = q;
+                    }
                 }
             }
-            self.rate[c] += phase.throat_flux(net, t as usize);
-        }
-        for &c in &self.touched {
-            let c = c as usize;
-            if self.rate[c] > 0.0 {
-                out.push((self.invader[c], self.rate[c]));
+            _ => {
+                for &c in self.live.as_slice() {
+                    self.rate[c as usize] = 0.0;
+                }
+                for &t in phase.meniscus_throats.as_slice() {
+                    let q = phase.throat_flux(net, t as usize);
+                    self.counted[t as usize] = q;
+                    self.rate[self.clusters.label(t as usize) as usize] += q;
+                }
+                self.recount = false;
+                self.deltas = 0;
             }
-            self.invader[c] = u32::MAX;
+        }
+        out.clear();
+        for i in 0..self.live.len() {
+            let c = self.live.as_slice()[i];
+            let rate = self.rate[c as usize];
+            if rate > 0.0
+                && let Some(t) = self.invader(phase, c)
+            {
+                out.push((t, rate));
+            }
         }
     }
 
     fn on_emptied(&mut self, net: &Network, phase: &Phase, t: usize, changed: &Emptied) {
-        self.clusters.on_emptied(net, phase, t, &changed.newly_gas);
+        let c = self.clusters.label(t);
+        self.rate[c as usize] -= self.counted[t];
+        self.counted[t] = 0.0;
+        match self.clusters.on_emptied(net, phase, t, &changed.newly_gas) {
+            Change::Same(_) => {}
+            Change::Vanished(c) => {
+                self.live.remove(c);
+                self.heap[c as usize] = BinaryHeap::new();
+            }
+            Change::Split(_) => {
+                for i in 0..self.clusters.new_pieces().len() {
+                    let p = self.clusters.new_pieces()[i];
+                    self.ensure_label(p);
+                    self.live.insert(p);
+                    for j in 0..self.clusters.piece_throats(i).len() {
+                        let s = self.clusters.piece_throats(i)[j];
+                        if phase.meniscus_throats.contains(s) {
+                            self.push(net, s);
+                        }
+                    }
+                }
+                self.recount = true;
+            }
+        }
+        // Throats at nodes that just turned gas now touch gas.
+        for &n in &changed.newly_gas {
+            for k in net.neighbours(n as usize) {
+                let s = net.adj_throat[k];
+                if s != NO_THROAT && phase.wet[s as usize] {
+                    self.push(net, s);
+                }
+            }
+        }
     }
 
     fn cluster_count(&self) -> u32 {

@@ -245,8 +245,9 @@ impl GrowingSolver for CholeskySolver {
         // Assembling costs |U₀|·m per solve while a factorisation costs
         // roughly |U₀|^1.5–2 (3-D nested dissection), so the balance point
         // grows like √|U₀|; the factor 8 is the measured optimum at
-        // 10×10×20 and 15×15×30 (benches/drying.rs). Deterministic on
-        // purpose: a timing-based rule would change round-off run to run.
+        // 10×10×20 and 15×15×30 (4 and 16 are slower, 32 twice as slow).
+        // Deterministic on purpose: a timing-based rule would change
+        // round-off from run to run.
         let limit = ((BORDER_PER_SQRT_UNKNOWN * (self.base_nodes.len() as f64).sqrt()).ceil()
             as usize)
             .max(8)

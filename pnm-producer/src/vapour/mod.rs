@@ -179,9 +179,6 @@ impl VapourField {
             self.solver.grow(net, &self.active, &activate, &mut self.u)?;
             self.solve_time_s += t0.elapsed().as_secs_f64();
             self.solves += 1;
-            if std::env::var_os("PNM_DEBUG").is_some() && self.solves % 500 == 0 {
-                eprintln!("solve {} active {} added {}", self.solves, self.active_count, activate.len());
-            }
         }
         self.scratch = activate;
         Ok(solved)

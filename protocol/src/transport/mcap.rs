@@ -376,10 +376,36 @@ impl McapSource {
                 Ok(None) => continue,
                 Err(e) => return Some(Err(e)),
             };
+            if let Err(e) = self.check_sequence(&raw, index) {
+                return Some(Err(e));
+            }
             return Some(
                 codec::decode(spec.topic, &raw.data).map_err(|e| e.located(&self.name, index)),
             );
         }
+    }
+
+    /// [`McapSink`] numbers messages with their recording-wide index. The
+    /// mcap reader skips records it does not recognise, so a chunk whose
+    /// opcode byte is damaged would vanish without an error; on channels
+    /// written by this crate (they carry [`VERSION_METADATA_KEY`]) a
+    /// sequence number other than the index reveals the gap.
+    fn check_sequence(&self, raw: &mcap::Message<'static>, index: u64) -> Result<(), ProtocolError> {
+        if !raw.channel.metadata.contains_key(VERSION_METADATA_KEY) {
+            return Ok(());
+        }
+        let expected = u32::try_from(index).unwrap_or(u32::MAX);
+        if raw.sequence == expected || expected == u32::MAX {
+            return Ok(());
+        }
+        Err(ProtocolError::BadMcap {
+            path: self.name.clone(),
+            reason: format!(
+                "topic {}: message {index} carries sequence number {} (records are missing \
+                 or out of order: a damaged or edited recording)",
+                raw.channel.topic, raw.sequence
+            ),
+        })
     }
 
     /// The schema record of a known topic, checked once per channel;

@@ -1,0 +1,150 @@
+//! `pnm-inspect`: look at a recording without a viewer (info, PNG figures),
+//! or prepare it for one (ParaView time series, Foxglove scene).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use inspect::scene::SceneOptions;
+use inspect::{InspectError, Recording};
+
+#[derive(Parser)]
+#[command(name = "pnm-inspect", version, about = "Inspect pnm-producer / dem-consumer recordings (MCAP)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Topics, message counts, drying-time range, header, drying end and run summary.
+    Info {
+        recording: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// PNG figures: drying curve, saturation vs time, cracks vs saturation, x–z slices.
+    Plot {
+        recording: PathBuf,
+        /// Directory for the PNG files (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Network saturations of the slices, comma separated.
+        #[arg(long, value_delimiter = ',', default_value = "0.9,0.6,0.3")]
+        at: Vec<f64>,
+        /// Another recording of the same run to take missing records from
+        /// (e.g. the producer's file next to the consumer's output).
+        #[arg(long)]
+        also: Vec<PathBuf>,
+    },
+    /// ParaView time series: DIR/run.pvd plus .vtp files per frame.
+    ExportVtk {
+        recording: PathBuf,
+        dir: PathBuf,
+        /// Export every N-th frame (and the last).
+        #[arg(long, default_value_t = 1)]
+        every: usize,
+        #[arg(long)]
+        also: Vec<PathBuf>,
+    },
+    /// Copy a recording and add a /viz/scene topic (foxglove.SceneUpdate).
+    Scene {
+        input: PathBuf,
+        output: PathBuf,
+        /// One scene update every N frames (and the last).
+        #[arg(long, default_value_t = 10)]
+        every: usize,
+        /// Metres per scene unit (default: one lattice spacing).
+        #[arg(long)]
+        unit_m: Option<f64>,
+        #[arg(long)]
+        also: Vec<PathBuf>,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("pnm-inspect: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(command: Command) -> Result<(), InspectError> {
+    match command {
+        Command::Info { recording, json } => {
+            let info = inspect::info::info(&recording)?;
+            print!("{}", if json { info.to_json() } else { info.to_text() });
+        }
+        Command::Plot {
+            recording,
+            out,
+            at,
+            also,
+        } => {
+            if let Some(bad) = at.iter().find(|s| !(0.0..=1.0).contains(*s)) {
+                return Err(InspectError::Usage(format!(
+                    "--at {bad}: a network saturation is between 0 and 1"
+                )));
+            }
+            let rec = Recording::open_all(&with(recording, also))?;
+            let report = inspect::figures::write_figures(&rec, &out, &at)?;
+            for p in &report.written {
+                println!("wrote {}", p.display());
+            }
+            for s in &report.skipped {
+                eprintln!("skipped {s}");
+            }
+        }
+        Command::ExportVtk {
+            recording,
+            dir,
+            every,
+            also,
+        } => {
+            let rec = Recording::open_all(&with(recording, also))?;
+            let r = inspect::paraview::export(&rec, &dir, every.max(1))?;
+            println!(
+                "wrote {} ({} frames, {} files)",
+                r.pvd.display(),
+                r.frames,
+                r.files
+            );
+        }
+        Command::Scene {
+            input,
+            output,
+            every,
+            unit_m,
+            also,
+        } => {
+            let opts = SceneOptions {
+                every: every.max(1),
+                metres_per_unit: unit_m,
+            };
+            let r = inspect::scene::write_scene_copy(&input, &also, &output, &opts)?;
+            println!(
+                "wrote {}: {} messages copied, {} scene updates on {}{}",
+                r.output.display(),
+                r.copied,
+                r.updates,
+                inspect::scene::SCENE_TOPIC,
+                if r.replaced > 0 {
+                    format!(" (replacing {} earlier ones)", r.replaced)
+                } else {
+                    String::new()
+                }
+            );
+        }
+    }
+    Ok(())
+}
+
+fn with(first: PathBuf, mut also: Vec<PathBuf>) -> Vec<PathBuf> {
+    also.insert(0, first);
+    also
+}
