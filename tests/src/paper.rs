@@ -52,8 +52,10 @@ pub fn drying_curve(msgs: &[Message]) -> Vec<DryingStats> {
 }
 
 /// Replay `input` with the consumer's command line, `args` after
-/// `--input … --quiet`; the outputs are the `.mcap` files it writes into `out_dir`.
+/// `--input … --quiet`; the outputs are the `.mcap` files it writes into
+/// `out_dir`, which must hold nothing else (it is created here).
 pub fn consume(input: &Path, args: &[String], out_dir: &Path) -> Vec<(PathBuf, RunSummary)> {
+    std::fs::create_dir_all(out_dir).unwrap_or_else(|e| panic!("{}: {e}", out_dir.display()));
     let mut argv = vec![
         "dem-consumer".to_string(),
         "--input".into(),

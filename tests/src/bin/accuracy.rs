@@ -210,7 +210,6 @@ fn main() {
         let rec = dir.join(format!("drying-{i}.mcap"));
         produce(&scene_path("table2-strength-sweep"), &scene, &rec);
         let out = dir.join(format!("run-{i}"));
-        std::fs::create_dir_all(&out).expect("create run dir");
         let mut args = vec![
             "--material".to_string(),
             material_path("stiff-alumina").display().to_string(),

@@ -12,7 +12,10 @@ use tests::paper::{
     at_saturation, case_dir, consume, material_path, mean_std, produce, scene_path,
 };
 use tests::plots::{Series, line_chart};
-use tests::recording::read_all;
+use tests::recording::{bond_breaks, read_all};
+
+/// Saturation at which the paper's first drying period ends (Table 2 text).
+const PAPER_FIRST_PERIOD_END: f64 = 0.75;
 
 const SATURATIONS: [f64; 10] = [1.0, 0.95, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2];
 
@@ -122,7 +125,7 @@ fn table2() {
     let dir = case_dir("table2");
     let rec = dir.join("drying.mcap");
     produce(&scene_path("table2-strength-sweep"), &[], &rec);
-    let mut runs: Vec<RunSummary> = consume(
+    let mut runs: Vec<(std::path::PathBuf, RunSummary)> = consume(
         &rec,
         &[
             "--material".into(),
@@ -130,12 +133,24 @@ fn table2() {
             "--sweep".into(),
             "bond.strength_pa=4e3,8e3,1.6e4,2e4".into(),
         ],
-        &dir,
+        &dir.join("runs"),
     )
     .into_iter()
-    .map(|(_, s)| s)
     .collect();
-    runs.sort_by(|a, b| swept_value(a).total_cmp(&swept_value(b)));
+    runs.sort_by(|a, b| swept_value(&a.1).total_cmp(&swept_value(&b.1)));
+    // Cracks split at the paper's end of the first period (S = 0.75) as well
+    // as by our period rule, since the two rules disagree on where it ends.
+    let split: Vec<[u64; 2]> = runs
+        .iter()
+        .map(|(p, _)| {
+            let mut c = [0, 0];
+            for b in bond_breaks(&read_all(p)) {
+                c[usize::from(b.saturation < PAPER_FIRST_PERIOD_END)] += 1;
+            }
+            c
+        })
+        .collect();
+    let runs: Vec<RunSummary> = runs.into_iter().map(|(_, s)| s).collect();
     println!("\nTable 2: cracks of the stiff aggregate (5×5×10, nonviscous), ours (paper)");
     print!("{:<34}", "bond strength [1e4 N/m²]");
     for r in &runs {
@@ -171,6 +186,9 @@ fn table2() {
         pick(&|r| r.cracks_normal + r.cracks_shear),
         [517, 324, 81, 39],
     );
+    let col = |k: usize| [split[0][k], split[1][k], split[2][k], split[3][k]];
+    counts_line("all kinds at S ≥ 0.75", col(0), [65, 37, 15, 10]);
+    counts_line("all kinds at S < 0.75", col(1), [452, 287, 66, 29]);
     let series = vec![
         Series::new(
             "ours",
@@ -220,7 +238,6 @@ fn table3() {
                 &rec,
             );
             let out = dir.join(format!("{regime}-seed{seed}"));
-            std::fs::create_dir_all(&out).expect("create output dir");
             let (_, s) = consume(
                 &rec,
                 &[
@@ -273,7 +290,7 @@ fn fig14() {
             "--set".into(),
             "outputs.snapshot_every_frames=1".into(),
         ],
-        &dir,
+        &dir.join("runs"),
     )
     .remove(0);
     let msgs = read_all(&out);
