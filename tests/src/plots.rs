@@ -32,12 +32,15 @@ fn register_fonts() {
     });
 }
 
-const COLOURS: [RGBColor; 5] = [
+const COLOURS: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(255, 127, 14),
     RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
 ];
 
 /// Writes a line chart; `x_falling` draws x from high to low (drying
@@ -92,6 +95,17 @@ pub fn line_chart(
             .expect("series")
             .label(s.name.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        // Markers too, so one-point series and sparse curves stay visible.
+        if s.points.len() <= 40 {
+            chart
+                .draw_series(
+                    s.points
+                        .iter()
+                        .filter(|p| finite(p.0) && finite(p.1))
+                        .map(|&p| Circle::new(p, 4, c.filled())),
+                )
+                .expect("markers");
+        }
     }
     chart
         .configure_series_labels()

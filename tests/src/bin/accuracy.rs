@@ -161,11 +161,11 @@ fn main() {
     for tol in ["1e-2", "1e-3", "1e-5"] {
         settings.push(setting(
             "tolerance",
-            &format!("tol {tol}, cap 20000"),
+            &format!("tol {tol}, cap 5000"),
             &[],
             &[
                 &format!("relaxation.tolerance={tol}"),
-                "relaxation.max_steps=20000",
+                "relaxation.max_steps=5000",
             ],
         ));
     }
@@ -177,7 +177,9 @@ fn main() {
             &[&format!("relaxation.safety_factor={sf}")],
         ));
     }
-    for ms in ["10", "100"] {
+    // Uniform mass scaling leaves the step sequence unchanged (dem-consumer
+    // README): one row shows it.
+    for ms in ["100"] {
         settings.push(setting(
             "mass scaling",
             &format!("mass ×{ms}"),
@@ -260,7 +262,7 @@ fn main() {
             break_saturation_error(o, reference),
             displacement_error(o, reference),
         );
-        points.push((o.wall_s, set_err));
+        points.push((o.wall_s.log10(), set_err));
         assert_eq!(
             o.drying_time_s, reference.drying_time_s,
             "frame policy must not change drying"
@@ -287,7 +289,7 @@ fn main() {
     line_chart(
         &png,
         "What accuracy costs in time",
-        "wall time [s]",
+        "log10 of wall time [s]",
         "crack-set error vs reference [-]",
         &series,
         false,
