@@ -6,7 +6,8 @@
 //! rebuilt from the header ([`lattice`]), every frame's forces are applied
 //! onto the last state ([`frame`]) and the aggregate is relaxed to
 //! quasi-static equilibrium ([`relax`]) by damped explicit steps
-//! ([`kernel`], [`dem`]), recording every bond that breaks ([`replay`]).
+//! ([`kernel`], [`dem`]) or solved as linear statics with an active set
+//! ([`static_relax`]), recording every bond that breaks ([`replay`]).
 //!
 //! Physics (DESIGN §3; Cundall & Strack; Potyondy & Cundall 2004): linear
 //! contacts with Coulomb friction ([`contact`]), contact bonds
@@ -31,6 +32,7 @@ pub mod parallel_bond;
 pub mod relax;
 pub mod replay;
 pub mod state;
+pub mod static_relax;
 pub mod sweep;
 pub mod timestep;
 pub mod vec3;

@@ -146,6 +146,8 @@ pub enum EngineKind {
     /// Damped explicit dynamic relaxation (the paper).
     #[default]
     Dynamic,
+    /// Linear statics with an active set and break-and-resolve (issue 8).
+    Static,
 }
 
 #[derive(Debug, Clone, Deserialize)]

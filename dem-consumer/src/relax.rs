@@ -25,6 +25,7 @@
 use crate::dem::Dem;
 use crate::kernel::BreakEvent;
 use crate::material::{EngineKind, Material};
+use crate::static_relax::{StaticRelaxation, StaticSettings};
 
 /// The convergence measure; see the module documentation.
 pub fn unbalanced_ratio(
@@ -122,11 +123,12 @@ impl Relaxation for DynamicRelaxation {
     }
 }
 
-/// The engines a material can select (`relaxation.engine`). A static
-/// (implicit) engine is a new variant here and nothing else changes.
+/// The engines a material can select (`relaxation.engine`).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Engine {
     Dynamic(DynamicRelaxation),
+    /// Boxed: it carries the factorisation.
+    Static(Box<StaticRelaxation>),
 }
 
 impl Engine {
@@ -137,6 +139,9 @@ impl Engine {
                 max_steps: m.max_steps,
                 check_interval: m.check_interval,
             }),
+            EngineKind::Static => {
+                Engine::Static(Box::new(StaticRelaxation::new(StaticSettings::default())))
+            }
         }
     }
 }
@@ -145,6 +150,7 @@ impl Relaxation for Engine {
     fn name(&self) -> &'static str {
         match self {
             Engine::Dynamic(e) => e.name(),
+            Engine::Static(e) => e.name(),
         }
     }
 
@@ -155,6 +161,7 @@ impl Relaxation for Engine {
     ) -> RelaxOutcome {
         match self {
             Engine::Dynamic(e) => e.relax(dem, on_break),
+            Engine::Static(e) => e.relax(dem, on_break),
         }
     }
 }

@@ -61,7 +61,9 @@ pub fn write_figures(rec: &Recording, dir: &Path, at: &[f64]) -> Result<FigureRe
     for &target in at {
         let name = format!("slice_S{target:.2}.png");
         match timeline::frame_at_saturation(&frames, target) {
-            Some(f) => report.written.push(slice(rec, f, target, &dir.join(&name))?),
+            Some(f) => report
+                .written
+                .push(slice(rec, f, target, &dir.join(&name))?),
             None => {
                 let lowest = frames.iter().map(|f| f.saturation).fold(f64::NAN, f64::min);
                 report.skipped.push(format!(
@@ -152,6 +154,7 @@ pub fn cracks_vs_saturation(
     }
     let start = frames.first().map_or(1.0, |f| f.saturation);
     let end = frames.last().map_or(0.0, |f| f.saturation);
+    let boundary = second_period_start(rec, frames);
     let mut series = Vec::new();
     for (kind, name, color) in [
         (CrackKind::Normal, "normal", NORMAL_CRACK),
@@ -165,17 +168,19 @@ pub fn cracks_vs_saturation(
             n += 1.0;
             match b.period {
                 DryingPeriod::First => first.push((b.saturation, n)),
-                DryingPeriod::Second => {
-                    if second.is_empty() {
-                        let held = first.last().map_or(0.0, |p| p.1);
-                        second.push((b.saturation, held));
-                    }
-                    second.push((b.saturation, n));
-                }
+                DryingPeriod::Second => second.push((b.saturation, n)),
             }
         }
-        match second.last() {
-            Some(&(_, last)) => second.push((end, last)),
+        // The first period's curve runs to the period boundary, the
+        // second's from there to the last frame.
+        let held = first.last().map_or(0.0, |p| p.1);
+        match boundary {
+            Some(s) => {
+                first.push((s, held));
+                second.insert(0, (s, held));
+                let last = second.last().map_or(held, |p| p.1);
+                second.push((end, last));
+            }
             None => first.push((end, n)),
         }
         series.push(Series::new(
@@ -184,7 +189,7 @@ pub fn cracks_vs_saturation(
             color,
             SeriesStyle::Step,
         ));
-        if !second.is_empty() {
+        if second.len() > 1 {
             series.push(Series::new(
                 format!("{name} cracks, second period"),
                 staircase(&second),
@@ -208,6 +213,7 @@ pub fn cracks_vs_saturation(
         Axis::new("broken bonds (cumulative)"),
     );
     chart.x_marks = period_mark(rec, frames);
+    chart.legend = crate::plot::SeriesLabelPosition::UpperLeft;
     draw_chart(path, &chart, &series)?;
     Ok(Some(path.to_path_buf()))
 }
@@ -246,9 +252,10 @@ pub fn slice(rec: &Recording, f: &FrameInfo, target: f64, path: &Path) -> Result
             });
         }
     }
-    let throat_state = rec.throat_geometry.as_ref().and_then(|g| {
-        timeline::latest_at(&rec.throats, f.seq, |t| t.seq).map(|s| (g, s))
-    });
+    let throat_state = rec
+        .throat_geometry
+        .as_ref()
+        .and_then(|g| timeline::latest_at(&rec.throats, f.seq, |t| t.seq).map(|s| (g, s)));
     if let Some((g, s)) = throat_state {
         let half = rec.header.pore_length_m.max(a * 0.5) * 0.4;
         for t in 0..g.len() {
@@ -316,7 +323,7 @@ pub fn slice(rec: &Recording, f: &FrameInfo, target: f64, path: &Path) -> Result
 
     let mut s = Slice::new(
         format!(
-            "S = {:.3} (first frame at or below {target}), frame {}, t = {} s",
+            "x–z slice: S = {:.3} (first frame at or below {target}), frame {}, t = {} s",
             f.saturation,
             f.seq,
             crate::plot::tick(f.time_s)
@@ -330,9 +337,12 @@ pub fn slice(rec: &Recording, f: &FrameInfo, target: f64, path: &Path) -> Result
         ("normal crack".into(), with_alpha(NORMAL_CRACK, 1.0)),
         ("shear crack".into(), with_alpha(SHEAR_CRACK, 1.0)),
         ("particle".into(), with_alpha(PARTICLE, 1.0)),
-        (format!("{shown} cracks in slice"), RGBAColor(255, 255, 255, 0.0)),
         (
-            format!("{} up to this frame", breaks.len()),
+            format!("cracks in slice: {shown}"),
+            RGBAColor(255, 255, 255, 0.0),
+        ),
+        (
+            format!("cracks in body: {}", breaks.len()),
             RGBAColor(255, 255, 255, 0.0),
         ),
         (

@@ -147,7 +147,11 @@ impl Info {
     pub fn to_text(&self) -> String {
         let mut o = String::new();
         let h = &self.header;
-        let _ = writeln!(o, "{}  ({} bytes, {} messages)", self.file, self.size_bytes, self.messages);
+        let _ = writeln!(
+            o,
+            "{}  ({} bytes, {} messages)",
+            self.file, self.size_bytes, self.messages
+        );
         let _ = writeln!(o, "\ntopics:");
         let w = self.topics.iter().map(|t| t.topic.len()).max().unwrap_or(5);
         for t in &self.topics {
@@ -179,7 +183,10 @@ impl Info {
             ("lattice", format!("{:?}", h.lattice)),
             ("particle_radius_m", g(h.particle_radius_m)),
             ("pore_length_m", g(h.pore_length_m)),
-            ("particles / bonds", format!("{} / {}", h.particle_count, h.bond_count)),
+            (
+                "particles / bonds",
+                format!("{} / {}", h.particle_count, h.bond_count),
+            ),
             ("pore nodes", h.pore_node_count.to_string()),
             (
                 "throats (surface)",
@@ -193,7 +200,10 @@ impl Info {
             ("initial_liquid_mass_kg", g(h.initial_liquid_mass_kg)),
             (
                 "scene",
-                format!("{} lines of TOML (see --json)", h.scene_toml.lines().count()),
+                format!(
+                    "{} lines of TOML (see --json)",
+                    h.scene_toml.lines().count()
+                ),
             ),
         ];
         for (k, v) in rows {
@@ -210,7 +220,10 @@ impl Info {
         let _ = writeln!(
             o,
             "\nbond breaks: first period {} normal + {} shear, second period {} normal + {} shear",
-            c.normal_first_period, c.shear_first_period, c.normal_second_period, c.shear_second_period
+            c.normal_first_period,
+            c.shear_first_period,
+            c.normal_second_period,
+            c.shear_second_period
         );
         match &self.drying_end {
             Some(e) => {

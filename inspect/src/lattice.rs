@@ -29,7 +29,10 @@ impl Lattice {
         let bad = |reason: String| InspectError::recording(path, format!("header: {reason}"));
         let size = header.lattice.map(|n| n as usize);
         if size.contains(&0) {
-            return Err(bad(format!("lattice {:?} has an empty axis", header.lattice)));
+            return Err(bad(format!(
+                "lattice {:?} has an empty axis",
+                header.lattice
+            )));
         }
         let r = header.particle_radius_m;
         if !(r.is_finite() && r > 0.0) {
@@ -184,7 +187,11 @@ mod tests {
         for (axis, range) in [(0, 0..nx), (1, nx..nx + ny), (2, nx + ny..b.len())] {
             let group = &b[range];
             assert!(group.iter().all(|x| x.axis == axis));
-            assert!(group.windows(2).all(|w| w[0].particles[0] < w[1].particles[0]));
+            assert!(
+                group
+                    .windows(2)
+                    .all(|w| w[0].particles[0] < w[1].particles[0])
+            );
             for x in group {
                 assert_eq!(l.bond_axis(x.particles[0], x.particles[1]), Some(axis));
             }

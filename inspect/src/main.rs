@@ -9,7 +9,11 @@ use inspect::scene::SceneOptions;
 use inspect::{InspectError, Recording};
 
 #[derive(Parser)]
-#[command(name = "pnm-inspect", version, about = "Inspect pnm-producer / dem-consumer recordings (MCAP)")]
+#[command(
+    name = "pnm-inspect",
+    version,
+    about = "Inspect pnm-producer / dem-consumer recordings (MCAP)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

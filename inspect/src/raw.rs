@@ -27,10 +27,11 @@ pub fn for_each_message(
         mcap::io::MessageReader::new_with_options(BufReader::with_capacity(1 << 20, file), options);
     for (seen, m) in reader.enumerate() {
         let m = m.map_err(|e| {
-            InspectError::mcap(
-                path.display(),
-                format!("not a readable MCAP recording after {seen} messages: {e}"),
-            )
+            let what = match e {
+                mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc => "truncated",
+                _ => "not a readable MCAP recording",
+            };
+            InspectError::mcap(path.display(), format!("{what} after {seen} messages: {e}"))
         })?;
         f(m)?;
     }

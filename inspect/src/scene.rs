@@ -107,7 +107,11 @@ pub fn build_updates(rec: &Recording, opts: &SceneOptions) -> Result<Vec<TimedUp
     let mut f_max: f64 = 0.0;
     for &i in &selected {
         let f = forces.advance_to(frames[i].seq)?.to_vec();
-        f_max = f.iter().map(|v| norm(*v)).filter(|m| m.is_finite()).fold(f_max, f64::max);
+        f_max = f
+            .iter()
+            .map(|v| norm(*v))
+            .filter(|m| m.is_finite())
+            .fold(f_max, f64::max);
         force_states.push(f);
     }
     let fn_max = rec
@@ -169,7 +173,12 @@ pub fn build_updates(rec: &Recording, opts: &SceneOptions) -> Result<Vec<TimedUp
                 dir[g.axis[t] as usize] = 1.0;
                 let d = (0.3 * a * g.radius_m[t] / r_mean).clamp(0.1 * a, 0.5 * a);
                 let sat = f64::from(st.saturation[t]);
-                check_finite(rec, f.seq, "throat geometry", g.centre_m[t].iter().chain([&d, &sat]))?;
+                check_finite(
+                    rec,
+                    f.seq,
+                    "throat geometry",
+                    g.centre_m[t].iter().chain([&d, &sat]),
+                )?;
                 throats.cylinders.push(CylinderPrimitive::new(
                     s(g.centre_m[t]),
                     dir,
@@ -226,7 +235,8 @@ pub fn build_updates(rec: &Recording, opts: &SceneOptions) -> Result<Vec<TimedUp
             contacts = contacts.with_metadata("snapshot_frame", snap.frame_seq);
             for (id, b) in bonds.iter().enumerate() {
                 let fn_ = snap.normal_force_n[id];
-                if snap.broken[id] || !(fn_.abs() >= 1e-2 * fn_max) {
+                let visible = fn_.is_finite() && fn_.abs() >= 1e-2 * fn_max;
+                if snap.broken[id] || !visible {
                     continue;
                 }
                 let (p, q) = (pos[b.particles[0] as usize], pos[b.particles[1] as usize]);
@@ -318,14 +328,27 @@ pub fn write_scene_copy(
     let file = File::create(output).map_err(|e| InspectError::io(output, e))?;
     let mut w = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
-        .library(concat!("pnm-inspect/", env!("CARGO_PKG_VERSION"), " (mcap-rs)"))
+        .library(concat!(
+            "pnm-inspect/",
+            env!("CARGO_PKG_VERSION"),
+            " (mcap-rs)"
+        ))
         .create(BufWriter::with_capacity(1 << 20, file))
         .map_err(mcap_err)?;
     let scene_schema = w
-        .add_schema(SCENE_UPDATE, SCHEMA_ENCODING, SCENE_UPDATE_SCHEMA.as_bytes())
+        .add_schema(
+            SCENE_UPDATE,
+            SCHEMA_ENCODING,
+            SCENE_UPDATE_SCHEMA.as_bytes(),
+        )
         .map_err(mcap_err)?;
     let scene_channel = w
-        .add_channel(scene_schema, SCENE_TOPIC, MESSAGE_ENCODING, &Default::default())
+        .add_channel(
+            scene_schema,
+            SCENE_TOPIC,
+            MESSAGE_ENCODING,
+            &Default::default(),
+        )
         .map_err(mcap_err)?;
     let mut channels: HashMap<u16, u16> = HashMap::new();
     let mut written: u64 = 0;

@@ -107,7 +107,11 @@ pub fn write_vtp(path: &Path, data: &PolyData) -> Result<()> {
             }
         }
     }
-    if let Some(l) = data.lines.iter().find(|l| l.iter().any(|&p| p as usize >= n)) {
+    if let Some(l) = data
+        .lines
+        .iter()
+        .find(|l| l.iter().any(|&p| p as usize >= n))
+    {
         return Err(bad(format!("line {l:?} refers past the {n} points")));
     }
     let mut o = String::with_capacity(64 * (n + data.lines.len()) + 1024);
@@ -130,7 +134,10 @@ pub fn write_vtp(path: &Path, data: &PolyData) -> Result<()> {
         data.vert_count(),
         data.lines.len()
     );
-    for (tag, arrays) in [("PointData", &data.point_data), ("CellData", &data.cell_data)] {
+    for (tag, arrays) in [
+        ("PointData", &data.point_data),
+        ("CellData", &data.cell_data),
+    ] {
         let _ = writeln!(o, "<{tag}>");
         for a in arrays {
             array(&mut o, a, None).map_err(&bad)?;

@@ -1,8 +1,8 @@
 //! Full-drying benchmark (`cargo bench -p pnm-producer`): both regimes at
 //! several lattice sizes, each run in its own child process so its peak
 //! memory (VmHWM) is its own. Frames go to a null sink: this measures the
-//! physics, not I/O. Then the vapour solver strategies are compared on the
-//! first part of a drying at 10×10×20 and 20×20×40.
+//! physics, not I/O. Then the vapour solver strategies are compared: full
+//! drying at 10×10×20, the first 10 % of an immobile drying at 20×20×40.
 //!
 //! Environment: `PNM_BENCH_SIZES="5x5x10,10x10x20,20x20x40,25x25x50"`
 //! (default) picks the lattices; `PNM_BENCH_SOLVERS=0` skips the solver
@@ -16,6 +16,9 @@ use pnm_producer::sink::NullSink;
 use pnm_producer::{Scene, Silent, Simulation};
 
 const DEFAULT_SIZES: &str = "5x5x10,10x10x20,20x20x40,25x25x50";
+
+/// Wall-time cap of one solver-comparison run [s].
+const CAP_S: f64 = 120.0;
 
 fn scene(p: [u32; 3], regime: RegimeKind, solver: SolverKind, max_bordered: u32) -> Scene {
     let mut s = Scene::default();
@@ -56,13 +59,21 @@ fn parse_solver(s: &str) -> SolverKind {
 
 /// Child: one full drying, one result line on stdout.
 fn child_full(args: &[String]) {
-    let p = [args[0].parse().unwrap(), args[1].parse().unwrap(), args[2].parse().unwrap()];
+    let p = [
+        args[0].parse().unwrap(),
+        args[1].parse().unwrap(),
+        args[2].parse().unwrap(),
+    ];
     let s = scene(p, parse_regime(&args[3]), SolverKind::Cholesky, 4096);
     let mut sink = NullSink::default();
     let t0 = Instant::now();
     let end = pnm_producer::run(&s, &mut sink, &mut Silent).expect("run");
     let wall = t0.elapsed().as_secs_f64();
-    let vapour_s = end.effects.iter().find(|e| e.name == "vapour_solve").map_or(0.0, |e| e.time_s);
+    let vapour_s = end
+        .effects
+        .iter()
+        .find(|e| e.name == "vapour_solve")
+        .map_or(0.0, |e| e.time_s);
     let throats = pnm_producer::network::throat_count(p);
     println!(
         "RESULT {throats} {} {} {wall} {vapour_s} {} {} {}",
@@ -77,15 +88,25 @@ fn child_full(args: &[String]) {
 /// Child: the first part of a drying (down to saturation 0.8) with one
 /// solver strategy; reports solves, factorisations, CG iterations, time.
 fn child_solver(args: &[String]) {
-    let p = [args[0].parse().unwrap(), args[1].parse().unwrap(), args[2].parse().unwrap()];
-    let s = scene(p, RegimeKind::Nonviscous, parse_solver(&args[3]), args[4].parse().unwrap());
+    let p = [
+        args[0].parse().unwrap(),
+        args[1].parse().unwrap(),
+        args[2].parse().unwrap(),
+    ];
+    let s = scene(
+        p,
+        RegimeKind::Nonviscous,
+        parse_solver(&args[3]),
+        args[4].parse().unwrap(),
+    );
     let t0 = Instant::now();
     let mut sim = Simulation::new(&s).expect("scene");
     while !sim.is_dry() && sim.saturation() > 0.8 {
         sim.step().expect("step");
     }
     println!(
-        "RESULT {} {} {} {} {} {}",
+        "RESULT {} {} {} {} {} {} {}",
+        sim.saturation(),
         sim.events(),
         sim.vapour.solves,
         sim.vapour.factorisations(),
@@ -102,13 +123,23 @@ fn spawn(args: &[String]) -> Vec<f64> {
     let line = text
         .lines()
         .find(|l| l.starts_with("RESULT "))
-        .unwrap_or_else(|| panic!("child {args:?} failed: {}", String::from_utf8_lossy(&out.stderr)));
-    line.split_whitespace().skip(1).map(|v| v.parse().unwrap()).collect()
+        .unwrap_or_else(|| {
+            panic!(
+                "child {args:?} failed: {}",
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
+    line.split_whitespace()
+        .skip(1)
+        .map(|v| v.parse().unwrap())
+        .collect()
 }
 
 fn fit_exponent(points: &[(f64, f64)]) -> f64 {
     let n = points.len() as f64;
-    let (sx, sy) = points.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0.ln(), a.1 + p.1.ln()));
+    let (sx, sy) = points
+        .iter()
+        .fold((0.0, 0.0), |a, p| (a.0 + p.0.ln(), a.1 + p.1.ln()));
     let (mx, my) = (sx / n, sy / n);
     let (num, den) = points.iter().fold((0.0, 0.0), |a, p| {
         let dx = p.0.ln() - mx;
@@ -129,13 +160,18 @@ fn main() {
         .unwrap_or_else(|_| DEFAULT_SIZES.into())
         .split(',')
         .map(|s| {
-            let v: Vec<u32> = s.split('x').map(|x| x.trim().parse().expect("size")).collect();
+            let v: Vec<u32> = s
+                .split('x')
+                .map(|x| x.trim().parse().expect("size"))
+                .collect();
             [v[0], v[1], v[2]]
         })
         .collect();
 
     println!("## Full drying (Cholesky with bordering, frames to a null sink)\n");
-    println!("| lattice | regime | throats | events | vapour solves | wall [s] | vapour [s] | events/s | peak RSS [MiB] | drying time [s] |");
+    println!(
+        "| lattice | regime | throats | events | vapour solves | wall [s] | vapour [s] | events/s | peak RSS [MiB] | drying time [s] |"
+    );
     println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     for regime in ["nonviscous", "immobile"] {
         let mut points = Vec::new();
@@ -147,7 +183,8 @@ fn main() {
                 p[2].to_string(),
                 regime.into(),
             ]);
-            let (throats, events, solves, wall, vap, rss, t) = (r[0], r[1], r[2], r[3], r[4], r[5], r[6]);
+            let (throats, events, solves, wall, vap, rss, t) =
+                (r[0], r[1], r[2], r[3], r[4], r[5], r[6]);
             println!(
                 "| {}×{}×{} | {regime} | {throats} | {events} | {solves} | {wall:.3} | {vap:.3} | {:.0} | {:.1} | {t:.4} |",
                 p[0],
@@ -166,7 +203,9 @@ fn main() {
                 fit_exponent(&points)
             );
             if regime == "nonviscous" {
-                println!("| lattice | regime | throats | events | vapour solves | wall [s] | vapour [s] | events/s | peak RSS [MiB] | drying time [s] |");
+                println!(
+                    "| lattice | regime | throats | events | vapour solves | wall [s] | vapour [s] | events/s | peak RSS [MiB] | drying time [s] |"
+                );
                 println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
             }
         }
@@ -175,10 +214,13 @@ fn main() {
     if std::env::var("PNM_BENCH_SOLVERS").as_deref() == Ok("0") {
         return;
     }
-    println!("\n## Vapour solver strategies (nonviscous, from saturation 1 to 0.8)\n");
-    println!("| lattice | strategy | solves | factorisations | CG iterations | vapour [s] | per solve [ms] |");
-    println!("|---|---|---:|---:|---:|---:|---:|");
-    for p in [[10u32, 10, 20], [20, 20, 40]] {
+    println!(
+        "\n## Vapour solver strategies\n\n10×10×20: full drying, nonviscous. 20×20×40: immobile, from S = 1 to 0.9 \
+         (front moving down, unknowns growing from 3.6k), or {CAP_S} s of wall time, whichever comes first.\n"
+    );
+    println!("| lattice | strategy | reached S | solves | factorisations | CG iterations | vapour [s] | per solve [ms] |");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|");
+    for (p, regime, stop) in [([10u32, 10, 20], "nonviscous", 0.0), ([20, 20, 40], "immobile", 0.9)] {
         let mut best: Option<(String, f64)> = None;
         for (name, solver, mb) in [
             ("Cholesky, bordered (default)", "cholesky", 4096u32),
@@ -193,21 +235,25 @@ fn main() {
                 p[2].to_string(),
                 solver.into(),
                 mb.to_string(),
+                regime.into(),
+                stop.to_string(),
+                CAP_S.to_string(),
             ]);
-            let (solves, fact, iters, vap) = (r[1], r[2], r[3], r[4]);
+            let (sat, solves, fact, iters, vap) = (r[0], r[2], r[3], r[4], r[5]);
+            let per = vap / solves.max(1.0);
             println!(
-                "| {}×{}×{} | {name} | {solves} | {fact} | {iters} | {vap:.3} | {:.3} |",
+                "| {}×{}×{} | {name} | {sat:.3} | {solves} | {fact} | {iters} | {vap:.3} | {:.3} |",
                 p[0],
                 p[1],
                 p[2],
-                1e3 * vap / solves.max(1.0)
+                1e3 * per
             );
-            if best.as_ref().is_none_or(|b| vap < b.1) {
-                best = Some((name.to_string(), vap));
+            if best.as_ref().is_none_or(|b| per < b.1) {
+                best = Some((name.to_string(), per));
             }
         }
         if let Some((name, _)) = best {
-            println!("| {}×{}×{} | **fastest: {name}** | | | | | |", p[0], p[1], p[2]);
+            println!("| {}×{}×{} | **fastest per solve: {name}** | | | | | | |", p[0], p[1], p[2]);
         }
     }
 }

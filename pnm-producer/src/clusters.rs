@@ -227,12 +227,12 @@ impl Clusters {
                     self.next_id += 1;
                     self.live += 1;
                     let mut members = Vec::new();
-                    for i in 0..k {
+                    for (i, q) in queue.iter().enumerate() {
                         if find(&mut group, i) == r {
-                            for &x in &queue[i] {
+                            for &x in q {
                                 self.label[x as usize] = id;
                             }
-                            members.extend_from_slice(&queue[i]);
+                            members.extend_from_slice(q);
                         }
                     }
                     self.pieces.push(id);

@@ -101,7 +101,10 @@ pub fn force_sum(forces: &[[f64; 3]], scale_n: f64) -> ([f64; 3], f64) {
             s[d] += f[d];
         }
     }
-    (s, 64.0 * f64::EPSILON * scale_n * forces.len().max(1) as f64)
+    (
+        s,
+        64.0 * f64::EPSILON * scale_n * forces.len().max(1) as f64,
+    )
 }
 
 /// Panics (debug builds) if the forces do not sum to zero.

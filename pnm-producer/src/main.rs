@@ -49,7 +49,6 @@ struct Terminal {
     started: Instant,
     last_draw: Instant,
     first_period_end: Option<(f64, f64)>,
-    last: Option<Progress>,
 }
 
 impl Observer for Terminal {
@@ -68,7 +67,6 @@ impl Observer for Terminal {
                 p.saturation, p.events, rate, p.vapour_solves
             ));
         }
-        self.last = Some(p.clone());
     }
 
     fn stop_requested(&mut self) -> bool {
@@ -118,7 +116,6 @@ fn real_main(cli: &Cli) -> Result<ExitCode, Error> {
         started: Instant::now(),
         last_draw: Instant::now() - Duration::from_secs(1),
         first_period_end: None,
-        last: None,
     };
     let result = pnm_producer::run(&scene, sink.as_mut(), &mut term);
     if let Some(bar) = &term.bar {

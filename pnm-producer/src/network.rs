@@ -126,10 +126,7 @@ impl Network {
         }
         for bb in 0..c[1] {
             for a in 0..c[0] {
-                throat_nodes.push([
-                    cell(a, bb, c[2] - 1),
-                    (cell_count + a + c[0] * bb) as u32,
-                ]);
+                throat_nodes.push([cell(a, bb, c[2] - 1), (cell_count + a + c[0] * bb) as u32]);
             }
         }
         debug_assert_eq!(throat_nodes.len(), throat_count);
@@ -215,7 +212,8 @@ impl Network {
     /// throat, L² for a boundary-layer link; ℓ = L except for the last link
     /// to the far field.
     fn set_conductances(&mut self, scene: &Scene) {
-        let c = scene.air.vapour_diffusivity_m2_s * scene.air.gas_pressure_pa
+        let c = scene.air.vapour_diffusivity_m2_s
+            * scene.air.gas_pressure_pa
             * scene.air.vapour_molar_mass_kg_mol
             / (GAS_CONSTANT_J_MOL_K * scene.air.temperature_k);
         let l = self.pore_length_m;
@@ -402,10 +400,12 @@ pub fn draw_radii(count: usize, seed: u64, mean: f64, std: f64, k: f64) -> Vec<f
     };
     let half_width = k * std;
     (0..count)
-        .map(|_| loop {
-            let r: f64 = normal.sample(&mut rng);
-            if (r - mean).abs() <= half_width {
-                break r;
+        .map(|_| {
+            loop {
+                let r: f64 = normal.sample(&mut rng);
+                if (r - mean).abs() <= half_width {
+                    break r;
+                }
             }
         })
         .collect()

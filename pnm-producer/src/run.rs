@@ -4,8 +4,8 @@
 use std::time::Instant;
 
 use protocol::{
-    DryingEnd, DryingPeriod, DryingStats, EffectCounter, ForceFrame, INCIDENCE_CONVENTION,
-    Message, MessageSink, PROTOCOL_VERSION, RecordingHeader,
+    DryingEnd, DryingPeriod, DryingStats, EffectCounter, ForceFrame, INCIDENCE_CONVENTION, Message,
+    MessageSink, PROTOCOL_VERSION, RecordingHeader,
 };
 
 use crate::error::Error;

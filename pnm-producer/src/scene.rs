@@ -14,7 +14,7 @@ use crate::error::Error;
 /// The checked-in default scene, printed by `--print-default-scene`.
 pub const DEFAULT_SCENE_TOML: &str = include_str!("../default-scene.toml");
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scene {
     pub lattice: Lattice,
@@ -261,23 +261,6 @@ impl Default for Output {
 /// Universal gas constant [J/(mol·K)].
 pub const GAS_CONSTANT_J_MOL_K: f64 = 8.314_462_618;
 
-impl Default for Scene {
-    fn default() -> Self {
-        Self {
-            lattice: Lattice::default(),
-            network: Network::default(),
-            boundary_layer: BoundaryLayer::default(),
-            air: Air::default(),
-            water: Water::default(),
-            liquid: Liquid::default(),
-            vapour: Vapour::default(),
-            forces: Forces::default(),
-            frames: Frames::default(),
-            output: Output::default(),
-        }
-    }
-}
-
 impl Scene {
     /// Throat length = lattice spacing L = 2R [m].
     pub fn pore_length_m(&self) -> f64 {
@@ -285,9 +268,9 @@ impl Scene {
     }
 
     pub fn far_field_vapour_pressure_pa(&self) -> f64 {
-        self.air.far_field_vapour_pressure_pa.unwrap_or(
-            self.air.relative_humidity * self.water.saturation_vapour_pressure_pa,
-        )
+        self.air
+            .far_field_vapour_pressure_pa
+            .unwrap_or(self.air.relative_humidity * self.water.saturation_vapour_pressure_pa)
     }
 
     /// Default force scale: the capillary pressure 2σ/r̄ of a mean throat
@@ -324,7 +307,10 @@ impl Scene {
                 })?,
                 p.display().to_string(),
             ),
-            None => (DEFAULT_SCENE_TOML.to_string(), "<default scene>".to_string()),
+            None => (
+                DEFAULT_SCENE_TOML.to_string(),
+                "<default scene>".to_string(),
+            ),
         };
         let mut table: toml::Table = toml::from_str(&text).map_err(|e| Error::Scene {
             origin: origin.clone(),
@@ -332,12 +318,12 @@ impl Scene {
         })?;
         // The file itself must be a valid scene before overrides touch it, so
         // an error names the file and line rather than the merged result.
-        Self::from_toml_str(&text, &origin)?;
+        let from_file = Self::from_toml_str(&text, &origin)?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
         let mut scene: Scene = if overrides.is_empty() {
-            Self::from_toml_str(&text, &origin)?
+            from_file.clone()
         } else {
             let merged = toml::to_string(&table).map_err(|e| Error::Scene {
                 origin: "--set".into(),
@@ -348,7 +334,11 @@ impl Scene {
                 message: e.to_string(),
             })?
         };
-        if let (Some(file), Some(p)) = (scene.network.radii_file.as_mut(), path) {
+        // A path written in a scene file is relative to that file; one given
+        // with --set is relative to the working directory.
+        if let (Some(file), Some(p)) = (scene.network.radii_file.as_mut(), path)
+            && from_file.network.radii_file.as_ref() == Some(file)
+        {
             let fp = Path::new(file.as_str());
             if fp.is_relative()
                 && let Some(dir) = p.parent()
@@ -386,6 +376,8 @@ impl Scene {
 
     /// Refuses every value outside its physical or numerical range, naming
     /// the key and the allowed range. Runs before any work.
+    // `!(x > 0.0)` rather than `x <= 0.0` throughout: NaN must fail every check.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), Error> {
         let bad = |key: &str, value: String, allowed: String| {
             Err(Error::InvalidValue {
@@ -411,10 +403,7 @@ impl Scene {
                 "at most 5·10⁷ particles in total".into(),
             );
         }
-        positive(
-            "lattice.particle_radius_m",
-            self.lattice.particle_radius_m,
-        )?;
+        positive("lattice.particle_radius_m", self.lattice.particle_radius_m)?;
         let r_max = self.lattice.particle_radius_m;
         let mean = self.network.throat_radius_mean_m;
         let std = self.network.throat_radius_std_m;
@@ -455,7 +444,10 @@ impl Scene {
                 );
             }
         }
-        positive("boundary_layer.thickness_m", self.boundary_layer.thickness_m)?;
+        positive(
+            "boundary_layer.thickness_m",
+            self.boundary_layer.thickness_m,
+        )?;
         let l = self.pore_length_m();
         if self.boundary_layer.thickness_m / l > 10_000.0 {
             return bad(
@@ -466,8 +458,14 @@ impl Scene {
         }
         positive("air.gas_pressure_pa", self.air.gas_pressure_pa)?;
         positive("air.temperature_k", self.air.temperature_k)?;
-        positive("air.vapour_diffusivity_m2_s", self.air.vapour_diffusivity_m2_s)?;
-        positive("air.vapour_molar_mass_kg_mol", self.air.vapour_molar_mass_kg_mol)?;
+        positive(
+            "air.vapour_diffusivity_m2_s",
+            self.air.vapour_diffusivity_m2_s,
+        )?;
+        positive(
+            "air.vapour_molar_mass_kg_mol",
+            self.air.vapour_molar_mass_kg_mol,
+        )?;
         positive("water.density_kg_m3", self.water.density_kg_m3)?;
         positive("water.surface_tension_n_m", self.water.surface_tension_n_m)?;
         positive(
@@ -481,16 +479,14 @@ impl Scene {
             return bad(
                 "water.saturation_vapour_pressure_pa",
                 p_sat.to_string(),
-                format!("0 < p_v* < air.gas_pressure_pa = {p_g} Pa (at p_v* ≥ p_g the water boils)"),
+                format!(
+                    "0 < p_v* < air.gas_pressure_pa = {p_g} Pa (at p_v* ≥ p_g the water boils)"
+                ),
             );
         }
         let rh = self.air.relative_humidity;
         if !(rh >= 0.0 && rh.is_finite()) {
-            return bad(
-                "air.relative_humidity",
-                rh.to_string(),
-                "0 ≤ RH < 1".into(),
-            );
+            return bad("air.relative_humidity", rh.to_string(), "0 ≤ RH < 1".into());
         }
         if let Some(pv) = self.air.far_field_vapour_pressure_pa {
             if rh != 0.0 {

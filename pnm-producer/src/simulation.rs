@@ -85,7 +85,7 @@ impl Simulation {
         sim.stamp = vec![0; sim.net.node_count];
         sim.update_rates(true);
         sim.initial_rate_kg_s = sim.rate_kg_s;
-        if !(sim.initial_rate_kg_s > 0.0) {
+        if sim.initial_rate_kg_s.is_nan() || sim.initial_rate_kg_s <= 0.0 {
             return Err(Error::Stalled {
                 event: 0,
                 saturation: 1.0,
@@ -164,6 +164,9 @@ impl Simulation {
     pub fn step(&mut self) -> Result<(), Error> {
         let mut best: Option<(f64, u32)> = None;
         for &(t, q) in &self.rates {
+            if q == 0.0 {
+                continue;
+            }
             let m = self.phase.mass_kg[t as usize];
             let tau = if q > 0.0 {
                 m / q
@@ -214,7 +217,8 @@ impl Simulation {
         self.newly_dry.clear();
         self.ends.clear();
         for &t in &self.emptied {
-            self.ends.extend_from_slice(&self.net.throat_nodes[t as usize]);
+            self.ends
+                .extend_from_slice(&self.net.throat_nodes[t as usize]);
             self.changes.clear();
             self.phase
                 .empty_throat(&self.net, t as usize, &mut self.changes);

@@ -31,9 +31,21 @@ fn prints_the_default_scene() {
     let out = bin().arg("--print-default-scene").output().unwrap();
     assert!(out.status.success());
     assert_eq!(String::from_utf8(out.stdout).unwrap(), DEFAULT_SCENE_TOML);
-    let out = bin().args(["--print-scene", "--set", "liquid.regime=immobile", "--seed", "5"]).output().unwrap();
+    let out = bin()
+        .args([
+            "--print-scene",
+            "--set",
+            "liquid.regime=immobile",
+            "--seed",
+            "5",
+        ])
+        .output()
+        .unwrap();
     let text = String::from_utf8(out.stdout).unwrap();
-    assert!(text.contains("regime = \"immobile\"") && text.contains("seed = 5"), "{text}");
+    assert!(
+        text.contains("regime = \"immobile\"") && text.contains("seed = 5"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -45,7 +57,11 @@ fn writes_an_mcap_file_and_a_stream() {
         .args(["--set", "lattice.particles=[4,4,6]"])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(out.stderr.is_empty(), "--quiet prints nothing");
     let msgs = read_all(McapSource::open_file(&path).unwrap());
     assert!(matches!(msgs.first(), Some(Message::Header(h)) if h.lattice == [4, 4, 6]));
@@ -60,8 +76,16 @@ fn writes_an_mcap_file_and_a_stream() {
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success());
     let summary = String::from_utf8(out.stderr).unwrap();
-    assert!(summary.contains("events") && summary.contains("vapour solves") && summary.contains("wall time"), "{summary}");
-    let streamed = read_all(McapSource::from_reader(Box::new(std::io::Cursor::new(out.stdout)), "<pipe>"));
+    assert!(
+        summary.contains("events")
+            && summary.contains("vapour solves")
+            && summary.contains("wall time"),
+        "{summary}"
+    );
+    let streamed = read_all(McapSource::from_reader(
+        Box::new(std::io::Cursor::new(out.stdout)),
+        "<pipe>",
+    ));
     // Same scene, same recording (up to the wall-clock fields of the end record).
     assert_eq!(streamed.len(), msgs.len());
     assert_eq!(streamed[..streamed.len() - 1], msgs[..msgs.len() - 1]);
@@ -71,11 +95,26 @@ fn writes_an_mcap_file_and_a_stream() {
 fn bad_input_is_refused_before_any_output_naming_the_key() {
     let path = tmp("never.mcap");
     for (args, expect) in [
-        (vec!["--set", "lattice.particles=[1,5,5]"], "lattice.particles[0]"),
-        (vec!["--set", "air.relative_humidity=1.0"], "no drying under these conditions"),
-        (vec!["--set", "lattice.colour=red"], "unknown scene key `lattice.colour`"),
-        (vec!["--set", "network.radii_file=/nonexistent/radii.txt"], "/nonexistent/radii.txt"),
-        (vec!["--scene", "/nonexistent/scene.toml"], "/nonexistent/scene.toml"),
+        (
+            vec!["--set", "lattice.particles=[1,5,5]"],
+            "lattice.particles[0]",
+        ),
+        (
+            vec!["--set", "air.relative_humidity=1.0"],
+            "no drying under these conditions",
+        ),
+        (
+            vec!["--set", "lattice.colour=red"],
+            "unknown scene key `lattice.colour`",
+        ),
+        (
+            vec!["--set", "network.radii_file=/nonexistent/radii.txt"],
+            "/nonexistent/radii.txt",
+        ),
+        (
+            vec!["--scene", "/nonexistent/scene.toml"],
+            "/nonexistent/scene.toml",
+        ),
     ] {
         let out = bin().args(&args).arg("--out").arg(&path).output().unwrap();
         assert!(!out.status.success(), "{args:?} should fail");

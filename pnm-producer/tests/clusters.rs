@@ -43,9 +43,17 @@ fn check_sequence(p: [u32; 3], seed: u64, bias_top: bool) -> usize {
         // Either any liquid throat, or (drying-like) one touching gas.
         let k = if bias_top {
             let touching: Vec<usize> = (0..wet.len())
-                .filter(|&i| net.throat_nodes[wet[i]].iter().any(|&n| phase.state[n as usize] != NodeState::Liquid))
+                .filter(|&i| {
+                    net.throat_nodes[wet[i]]
+                        .iter()
+                        .any(|&n| phase.state[n as usize] != NodeState::Liquid)
+                })
                 .collect();
-            if touching.is_empty() { rng.random_range(0..wet.len()) } else { touching[rng.random_range(0..touching.len())] }
+            if touching.is_empty() {
+                rng.random_range(0..wet.len())
+            } else {
+                touching[rng.random_range(0..touching.len())]
+            }
         } else {
             rng.random_range(0..wet.len())
         };
@@ -60,7 +68,10 @@ fn check_sequence(p: [u32; 3], seed: u64, bias_top: bool) -> usize {
         max_clusters = max_clusters.max(n);
     }
     assert_eq!(clusters.count(), 0);
-    assert!(max_clusters > 1, "the sequence should split clusters ({max_clusters})");
+    assert!(
+        max_clusters > 1,
+        "the sequence should split clusters ({max_clusters})"
+    );
     max_clusters
 }
 
@@ -95,6 +106,10 @@ fn gas_node_separates_clusters() {
     let middle_surface = net.first_surface_throat() + 1;
     phase.empty_throat(&net, middle_surface, &mut ch);
     c.on_emptied(&net, &phase, middle_surface, &ch.newly_gas);
-    assert_eq!(c.count(), 2, "the x-throats on either side of the gas node split");
+    assert_eq!(
+        c.count(),
+        2,
+        "the x-throats on either side of the gas node split"
+    );
     assert_ne!(c.label(0), c.label(1));
 }

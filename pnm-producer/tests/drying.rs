@@ -28,8 +28,14 @@ fn mass_balance_at_every_frame_and_monotone_saturation() {
             for k in 0..st.len() {
                 if k > 0 {
                     integral += st[k - 1].evaporation_rate_kg_s * (st[k].time_s - st[k - 1].time_s);
-                    assert!(st[k].saturation <= st[k - 1].saturation, "saturation rose at frame {k}");
-                    assert!(st[k].time_s > st[k - 1].time_s, "time stood still at frame {k}");
+                    assert!(
+                        st[k].saturation <= st[k - 1].saturation,
+                        "saturation rose at frame {k}"
+                    );
+                    assert!(
+                        st[k].time_s > st[k - 1].time_s,
+                        "time stood still at frame {k}"
+                    );
                 }
                 let lost = m0 * (1.0 - st[k].saturation);
                 if k > 0 {
@@ -60,15 +66,27 @@ fn nonviscous_has_a_first_period_while_the_surface_is_wet() {
         let mut end = None;
         for s in &rec.stats {
             if s.surface_wet_fraction >= 0.1 {
-                assert!(s.normalised_rate >= 0.8, "{p:?}: rate {} at S {} with wet surface {}", s.normalised_rate, s.saturation, s.surface_wet_fraction);
+                assert!(
+                    s.normalised_rate >= 0.8,
+                    "{p:?}: rate {} at S {} with wet surface {}",
+                    s.normalised_rate,
+                    s.saturation,
+                    s.surface_wet_fraction
+                );
             }
             if s.period == DryingPeriod::Second && end.is_none() {
                 end = Some(s.saturation);
-                assert!(s.surface_wet_fraction < 0.1, "first period ended with a wet surface");
+                assert!(
+                    s.surface_wet_fraction < 0.1,
+                    "first period ended with a wet surface"
+                );
             }
         }
         let end = end.expect("a second period");
-        assert!((s_min..=s_max).contains(&end), "{p:?}: first period ended at S = {end}");
+        assert!(
+            (s_min..=s_max).contains(&end),
+            "{p:?}: first period ended at S = {end}"
+        );
     }
 }
 
@@ -97,7 +115,7 @@ fn immobile_has_a_sharp_front_and_dry_layer_diffusion() {
     let mut worst_law = 0.0f64;
     while !sim.is_dry() {
         sim.step().unwrap();
-        if sim.events() % 25 != 0 || sim.is_dry() {
+        if !sim.events().is_multiple_of(25) || sim.is_dry() {
             continue;
         }
         let depths: Vec<usize> = sim
@@ -116,10 +134,18 @@ fn immobile_has_a_sharp_front_and_dry_layer_diffusion() {
         for n in 0..sim.net.cell_count {
             let d = top - sim.net.cell_coords(n)[2];
             if d < lo {
-                assert_eq!(sim.phase.state[n], NodeState::Dry, "node {n} above the front is not dry");
+                assert_eq!(
+                    sim.phase.state[n],
+                    NodeState::Dry,
+                    "node {n} above the front is not dry"
+                );
             }
             if d > hi {
-                assert_eq!(sim.phase.state[n], NodeState::Liquid, "node {n} below the front is not liquid");
+                assert_eq!(
+                    sim.phase.state[n],
+                    NodeState::Liquid,
+                    "node {n} below the front is not liquid"
+                );
             }
         }
         worst_spread = worst_spread.max(hi - lo);
@@ -127,13 +153,24 @@ fn immobile_has_a_sharp_front_and_dry_layer_diffusion() {
         if lo >= 3 && hi + 2 < sim.net.cells[2] {
             let d = (mean + 1.0) * net_l;
             let k = sim.rate_kg_s() * (b + d * net_l * net_l / (PI * r_mean * r_mean));
-            assert!((k / k1 - 1.0).abs() < 0.07, "event {}: front at {mean:.2} layers, rate·(b + d_eff) = {:.3} of the 1-D value", sim.events(), k / k1);
+            assert!(
+                (k / k1 - 1.0).abs() < 0.07,
+                "event {}: front at {mean:.2} layers, rate·(b + d_eff) = {:.3} of the 1-D value",
+                sim.events(),
+                k / k1
+            );
             worst_law = worst_law.max((k / k1 - 1.0).abs());
             checked += 1;
         }
     }
-    println!("front spread ≤ {worst_spread} layers; diffusion law within {:.2} %", 100.0 * worst_law);
-    assert!(worst_spread <= 3, "the front spread over {worst_spread} layers");
+    println!(
+        "front spread ≤ {worst_spread} layers; diffusion law within {:.2} %",
+        100.0 * worst_law
+    );
+    assert!(
+        worst_spread <= 3,
+        "the front spread over {worst_spread} layers"
+    );
     assert!(checked > 20);
 }
 
@@ -185,8 +222,8 @@ fn zero_std_is_deterministic_and_dries() {
 /// gas-touching throat (lowest index on ties).
 #[test]
 fn nonviscous_rates_equal_a_from_scratch_evaluation_at_every_event() {
-    use std::collections::BTreeMap;
     use pnm_producer::clusters::brute_force_labels;
+    use std::collections::BTreeMap;
     for std in [1e-9, 0.0] {
         let mut s = scene([6, 5, 9], RegimeKind::Nonviscous);
         s.network.throat_radius_std_m = std;
@@ -198,19 +235,41 @@ fn nonviscous_rates_equal_a_from_scratch_evaluation_at_every_event() {
                 let q = sim.phase.throat_flux(&sim.net, t as usize);
                 let e = per.entry(labels[t as usize]).or_insert((0.0, t));
                 e.0 += q;
-                let (rb, rt) = (sim.net.throat_radius_m[e.1 as usize], sim.net.throat_radius_m[t as usize]);
+                let (rb, rt) = (
+                    sim.net.throat_radius_m[e.1 as usize],
+                    sim.net.throat_radius_m[t as usize],
+                );
                 if rt > rb || (rt == rb && t < e.1) {
                     e.1 = t;
                 }
             }
-            let expect: BTreeMap<u32, f64> = per.values().filter(|v| v.0 > 0.0).map(|v| (v.1, v.0)).collect();
+            let expect: BTreeMap<u32, f64> = per
+                .values()
+                .filter(|v| v.0 > 0.0)
+                .map(|v| (v.1, v.0))
+                .collect();
             let got: BTreeMap<u32, f64> = sim.rates().iter().copied().collect();
-            assert_eq!(got.keys().collect::<Vec<_>>(), expect.keys().collect::<Vec<_>>(), "event {}: invasion throats", sim.events());
+            assert_eq!(
+                got.keys().collect::<Vec<_>>(),
+                expect.keys().collect::<Vec<_>>(),
+                "event {}: invasion throats",
+                sim.events()
+            );
             for (t, q) in &expect {
-                assert!((got[t] - q).abs() <= 1e-12 * q, "event {}: throat {t} rate {} vs {q}", sim.events(), got[t]);
+                assert!(
+                    (got[t] - q).abs() <= 1e-12 * q,
+                    "event {}: throat {t} rate {} vs {q}",
+                    sim.events(),
+                    got[t]
+                );
             }
-            let distinct: std::collections::BTreeSet<u32> = labels.iter().copied().filter(|&l| l != u32::MAX).collect();
-            assert_eq!(sim.cluster_count() as usize, distinct.len(), "cluster count");
+            let distinct: std::collections::BTreeSet<u32> =
+                labels.iter().copied().filter(|&l| l != u32::MAX).collect();
+            assert_eq!(
+                sim.cluster_count() as usize,
+                distinct.len(),
+                "cluster count"
+            );
             sim.step().unwrap();
         }
     }

@@ -7,8 +7,8 @@ use std::f64::consts::SQRT_2;
 
 use common::{record, replay_forces, scene};
 use pnm_producer::forces::{Incidence, force_sum};
-use pnm_producer::phase::Phase;
 use pnm_producer::network::Network;
+use pnm_producer::phase::Phase;
 use pnm_producer::scene::{FramePolicyKind, RegimeKind};
 use pnm_producer::{Scene, Simulation};
 use protocol::{ForceUpdate, INCIDENCE_CONVENTION, PROTOCOL_VERSION};
@@ -35,11 +35,17 @@ fn saturated_network_interior_is_force_free_and_surface_is_pushed_inward() {
                 if inner(i, px) && inner(j, py) && k == pz - 1 {
                     assert_eq!(fp[0], 0.0);
                     assert_eq!(fp[1], 0.0);
-                    assert!((fp[2] + f * 4.0 / SQRT_2).abs() <= 1e-15 * f, "top ({i},{j}): {fp:?}");
+                    assert!(
+                        (fp[2] + f * 4.0 / SQRT_2).abs() <= 1e-15 * f,
+                        "top ({i},{j}): {fp:?}"
+                    );
                 }
                 // Side and bottom faces are walls (S = 0): pushed inward.
                 if i == 0 && inner(j, py) && inner(k, pz) {
-                    assert!(fp[0] > 0.0 && fp[1] == 0.0 && fp[2] == 0.0, "side x=0: {fp:?}");
+                    assert!(
+                        fp[0] > 0.0 && fp[1] == 0.0 && fp[2] == 0.0,
+                        "side x=0: {fp:?}"
+                    );
                 }
                 if i == px - 1 && inner(j, py) && inner(k, pz) {
                     assert!(fp[0] < 0.0, "side x=max: {fp:?}");
@@ -78,23 +84,36 @@ fn every_frame_sums_to_zero_and_sparse_updates_list_exactly_the_changes() {
                 .map(|p| inc.force(p, &sim.phase, f))
                 .collect();
             let (sum, tol) = force_sum(&replay[k], f);
-            assert!(sum.iter().all(|c| c.abs() <= tol), "{regime:?} frame {k}: Σ F = {sum:?}");
+            assert!(
+                sum.iter().all(|c| c.abs() <= tol),
+                "{regime:?} frame {k}: Σ F = {sum:?}"
+            );
             for p in 0..expect.len() {
-                assert_eq!(replay[k][p].map(f64::to_bits), expect[p].map(f64::to_bits), "frame {k} particle {p}");
+                assert_eq!(
+                    replay[k][p].map(f64::to_bits),
+                    expect[p].map(f64::to_bits),
+                    "frame {k} particle {p}"
+                );
             }
             match &frame.forces {
                 ForceUpdate::Keyframe { .. } => assert_eq!(k % 7, 0, "keyframe at {k}"),
                 ForceUpdate::Sparse { particle, .. } => {
                     assert_ne!(k % 7, 0, "frame {k} should be a keyframe");
                     let changed: Vec<u32> = (0..expect.len() as u32)
-                        .filter(|&p| replay[k][p as usize].map(f64::to_bits) != replay[k - 1][p as usize].map(f64::to_bits))
+                        .filter(|&p| {
+                            replay[k][p as usize].map(f64::to_bits)
+                                != replay[k - 1][p as usize].map(f64::to_bits)
+                        })
                         .collect();
                     assert_eq!(particle, &changed, "frame {k}: sparse list");
                 }
             }
         }
         assert!(sim.is_dry());
-        assert!(replay.last().unwrap().iter().all(|v| *v == [0.0; 3]), "dry state has no force");
+        assert!(
+            replay.last().unwrap().iter().all(|v| *v == [0.0; 3]),
+            "dry state has no force"
+        );
     }
 }
 
@@ -104,7 +123,10 @@ fn header_comes_first_and_describes_the_recording() {
     s.network.seed = 9;
     let rec = record(&s);
     assert!(matches!(rec.messages[0], protocol::Message::Header(_)));
-    assert!(matches!(rec.messages.last(), Some(protocol::Message::DryingEnd(_))));
+    assert!(matches!(
+        rec.messages.last(),
+        Some(protocol::Message::DryingEnd(_))
+    ));
     let h = &rec.header;
     assert_eq!(h.protocol, PROTOCOL_VERSION);
     assert!(h.producer.starts_with("pnm-producer "));
@@ -112,10 +134,17 @@ fn header_comes_first_and_describes_the_recording() {
     assert_eq!(h.lattice, [5, 5, 10]);
     assert_eq!(h.particle_radius_m, 2.5e-7);
     assert_eq!(h.pore_length_m, 5e-7);
-    assert_eq!((h.particle_count, h.bond_count, h.pore_node_count), (250, 625, 144));
+    assert_eq!(
+        (h.particle_count, h.bond_count, h.pore_node_count),
+        (250, 625, 144)
+    );
     assert_eq!((h.throat_count, h.surface_throat_count), (360, 16));
     assert_eq!(h.incidence_convention, INCIDENCE_CONVENTION);
-    assert!((h.force_scale_n - 0.353e-6).abs() < 0.002e-6, "default f = {}", h.force_scale_n);
+    assert!(
+        (h.force_scale_n - 0.353e-6).abs() < 0.002e-6,
+        "default f = {}",
+        h.force_scale_n
+    );
     assert_eq!(h.regime, "immobile");
     assert_eq!(h.seed, 9);
     assert_eq!(h.keyframe_interval, 50);
@@ -146,9 +175,18 @@ fn delta_saturation_policy_spaces_frames_by_at_least_delta() {
     assert_eq!(st[0].saturation, 1.0);
     assert_eq!(st.last().unwrap().saturation, 0.0);
     for w in st[..st.len() - 1].windows(2) {
-        assert!(w[0].saturation - w[1].saturation >= 0.05 * (1.0 - 1e-9), "{} → {}", w[0].saturation, w[1].saturation);
+        assert!(
+            w[0].saturation - w[1].saturation >= 0.05 * (1.0 - 1e-9),
+            "{} → {}",
+            w[0].saturation,
+            w[1].saturation
+        );
     }
-    assert!((18..=22).contains(&st.len()), "{} frames for ΔS = 0.05", st.len());
+    assert!(
+        (18..=22).contains(&st.len()),
+        "{} frames for ΔS = 0.05",
+        st.len()
+    );
 }
 
 #[test]
@@ -158,7 +196,12 @@ fn force_change_policy_emits_when_a_force_moved_more_than_the_tolerance() {
     s.frames.policy = FramePolicyKind::ForceChange;
     s.frames.force_change_n = 0.3 * s.default_force_scale_n(103e-9);
     let rec = record(&s);
-    assert!(rec.forces.len() > 3 && rec.forces.len() < all.forces.len() / 2, "{} of {}", rec.forces.len(), all.forces.len());
+    assert!(
+        rec.forces.len() > 3 && rec.forces.len() < all.forces.len() / 2,
+        "{} of {}",
+        rec.forces.len(),
+        all.forces.len()
+    );
     let replay = replay_forces(250, &rec.forces);
     for k in 1..replay.len() - 1 {
         let max = (0..250)
@@ -167,7 +210,10 @@ fn force_change_policy_emits_when_a_force_moved_more_than_the_tolerance() {
                 ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
             })
             .fold(0.0, f64::max);
-        assert!(max > s.frames.force_change_n, "frame {k}: max change {max:e}");
+        assert!(
+            max > s.frames.force_change_n,
+            "frame {k}: max change {max:e}"
+        );
     }
 }
 
@@ -175,7 +221,12 @@ fn force_change_policy_emits_when_a_force_moved_more_than_the_tolerance() {
 #[test]
 fn disabled_effects_do_zero_work() {
     let find = |rec: &common::Recording, name: &str| {
-        rec.end.effects.iter().find(|e| e.name == name).unwrap_or_else(|| panic!("no effect {name}")).clone()
+        rec.end
+            .effects
+            .iter()
+            .find(|e| e.name == name)
+            .unwrap_or_else(|| panic!("no effect {name}"))
+            .clone()
     };
     let imm = record(&scene([5, 5, 10], RegimeKind::Immobile));
     let c = find(&imm, "cluster_labelling");

@@ -47,12 +47,19 @@ fn throats_join_face_neighbours_and_surface_throats_reach_layer_zero() {
             ThroatAxis::Z | ThroatAxis::Surface => [0.0, 0.0, 1.0],
         };
         for k in 0..3 {
-            assert!((d[k] - expect[k]).abs() < 1e-12, "throat {t} {axis:?}: {d:?}");
+            assert!(
+                (d[k] - expect[k]).abs() < 1e-12,
+                "throat {t} {axis:?}: {d:?}"
+            );
         }
         assert_eq!(axis == ThroatAxis::Surface, n.is_bl_node(b));
         if axis == ThroatAxis::Surface {
             assert_eq!(n.bl_layer(b), Some(0));
-            assert_eq!(n.cell_coords(a)[2], n.cells[2] - 1, "surface throat from a top cell");
+            assert_eq!(
+                n.cell_coords(a)[2],
+                n.cells[2] - 1,
+                "surface throat from a top cell"
+            );
         }
         // The face centre is the throat's midpoint.
         let c = n.face_centre_m(t);
@@ -125,7 +132,11 @@ fn same_seed_same_radii_other_seed_different_and_truncated() {
     let var = a.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / a.len() as f64;
     assert!((mean - 103e-9).abs() < 0.1e-9, "mean {mean}");
     // A normal truncated at ±3σ keeps 98.7 % of its variance.
-    assert!((var.sqrt() - 0.987e-9).abs() < 0.05e-9, "std {}", var.sqrt());
+    assert!(
+        (var.sqrt() - 0.987e-9).abs() < 0.05e-9,
+        "std {}",
+        var.sqrt()
+    );
     // std = 0: every radius is the mean.
     assert!(draw_radii(10, 1, 5e-8, 0.0, 3.0).iter().all(|&r| r == 5e-8));
 }
@@ -149,15 +160,42 @@ fn radii_file_replaces_the_draw_and_bad_files_name_the_line() {
     s.network.radii_file = Some(write("good.txt", &format!("# measured\n\n{good}")));
     let n = Network::build(&s).unwrap();
     assert_eq!(n.throat_radius_m[0], 5e-8);
-    assert_eq!(n.throat_radius_m[count - 1], 5e-8 + (count - 1) as f64 * 1e-10);
+    assert_eq!(
+        n.throat_radius_m[count - 1],
+        5e-8 + (count - 1) as f64 * 1e-10
+    );
 
     let cases = [
-        ("short.txt", "1e-7\n".repeat(count - 1), format!("holds {} radii, the network has {count}", count - 1)),
-        ("long.txt", "1e-7\n".repeat(count + 1), format!("holds {} radii", count + 1)),
-        ("nan.txt", format!("1e-7\nabc\n{}", "1e-7\n".repeat(count)), "line 2: `abc` is not a number".into()),
-        ("neg.txt", format!("1e-7\n1e-7\n-3e-8\n{}", "1e-7\n".repeat(count)), "line 3: radius -3e-8".into()),
-        ("zero.txt", format!("0\n{}", "1e-7\n".repeat(count)), "line 1: radius 0".into()),
-        ("wide.txt", format!("3e-7\n{}", "1e-7\n".repeat(count)), "line 1: radius 3e-7 m is outside".into()),
+        (
+            "short.txt",
+            "1e-7\n".repeat(count - 1),
+            format!("holds {} radii, the network has {count}", count - 1),
+        ),
+        (
+            "long.txt",
+            "1e-7\n".repeat(count + 1),
+            format!("holds {} radii", count + 1),
+        ),
+        (
+            "nan.txt",
+            format!("1e-7\nabc\n{}", "1e-7\n".repeat(count)),
+            "line 2: `abc` is not a number".into(),
+        ),
+        (
+            "neg.txt",
+            format!("1e-7\n1e-7\n-3e-8\n{}", "1e-7\n".repeat(count)),
+            "line 3: radius -3e-8".into(),
+        ),
+        (
+            "zero.txt",
+            format!("0\n{}", "1e-7\n".repeat(count)),
+            "line 1: radius 0".into(),
+        ),
+        (
+            "wide.txt",
+            format!("3e-7\n{}", "1e-7\n".repeat(count)),
+            "line 1: radius 3e-7 m is outside".into(),
+        ),
     ];
     for (name, text, expect) in cases {
         s.network.radii_file = Some(write(name, &text));

@@ -33,9 +33,13 @@ fn unknown_keys_are_refused_with_their_name() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("particle") && err.contains("x.toml"), "{err}");
-    let err = Scene::from_toml_str("colour = 3\n", "x.toml").unwrap_err().to_string();
+    let err = Scene::from_toml_str("colour = 3\n", "x.toml")
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("colour"), "{err}");
-    let err = Scene::load(None, &["lattice.colour=3".into()]).unwrap_err().to_string();
+    let err = Scene::load(None, &["lattice.colour=3".into()])
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("lattice.colour"), "{err}");
 }
 
@@ -58,9 +62,13 @@ fn overrides_set_values_of_every_type() {
     assert_eq!(s.air.relative_humidity, 0.5);
     assert_eq!(s.network.seed, 42);
     assert_eq!(s.forces.scale_n, Some(2e-7));
-    let err = Scene::load(None, &["liquid.regime=viscid".into()]).unwrap_err().to_string();
+    let err = Scene::load(None, &["liquid.regime=viscid".into()])
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("viscid"), "{err}");
-    let err = Scene::load(None, &["lattice.particle_radius_m=big".into()]).unwrap_err().to_string();
+    let err = Scene::load(None, &["lattice.particle_radius_m=big".into()])
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("particle_radius_m"), "{err}");
     let mut t = toml::Table::new();
     assert!(apply_override(&mut t, "no-equals-sign").is_err());
@@ -74,8 +82,13 @@ fn scene_file_relative_radii_path_is_taken_from_its_directory() {
     std::fs::write(&p, "[network]\nradii_file = \"r.txt\"\n").unwrap();
     std::fs::write(dir.join("r.txt"), "1e-7\n".repeat(360)).unwrap();
     let s = Scene::load(Some(&p), &[]).unwrap();
-    assert_eq!(s.network.radii_file.as_deref(), Some(dir.join("r.txt").to_str().unwrap()));
-    let err = Scene::load(Some(&dir.join("missing.toml")), &[]).unwrap_err().to_string();
+    assert_eq!(
+        s.network.radii_file.as_deref(),
+        Some(dir.join("r.txt").to_str().unwrap())
+    );
+    let err = Scene::load(Some(&dir.join("missing.toml")), &[])
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("missing.toml"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -84,39 +97,126 @@ fn scene_file_relative_radii_path_is_taken_from_its_directory() {
 #[test]
 fn every_invalid_value_is_refused_naming_key_and_range() {
     let cases: Vec<(&str, &str, &str)> = vec![
-        ("lattice.particles=[1,5,10]", "lattice.particles[0]", "2..=4096"),
-        ("lattice.particles=[5,5,0]", "lattice.particles[2]", "2..=4096"),
-        ("lattice.particle_radius_m=0.0", "lattice.particle_radius_m", "> 0"),
-        ("lattice.particle_radius_m=-1e-7", "lattice.particle_radius_m", "> 0"),
-        ("lattice.particle_radius_m=nan", "lattice.particle_radius_m", "> 0"),
-        ("network.throat_radius_mean_m=0.0", "network.throat_radius_mean_m", "> 0"),
-        ("network.throat_radius_std_m=-1e-9", "network.throat_radius_std_m", "≥ 0"),
-        ("network.throat_radius_std_m=4e-8", "network.throat_radius_std_m", "mean/3"),
-        ("network.throat_radius_std_m=nan", "network.throat_radius_std_m", "≥ 0"),
-        ("network.throat_radius_mean_m=2.49e-7", "network.throat_radius_mean_m", "≤ R"),
-        ("network.throat_radius_truncation_sigmas=0.0", "network.throat_radius_truncation_sigmas", "≥ 0.1"),
-        ("boundary_layer.thickness_m=0.0", "boundary_layer.thickness_m", "> 0"),
-        ("boundary_layer.thickness_m=inf", "boundary_layer.thickness_m", "> 0"),
+        (
+            "lattice.particles=[1,5,10]",
+            "lattice.particles[0]",
+            "2..=4096",
+        ),
+        (
+            "lattice.particles=[5,5,0]",
+            "lattice.particles[2]",
+            "2..=4096",
+        ),
+        (
+            "lattice.particle_radius_m=0.0",
+            "lattice.particle_radius_m",
+            "> 0",
+        ),
+        (
+            "lattice.particle_radius_m=-1e-7",
+            "lattice.particle_radius_m",
+            "> 0",
+        ),
+        (
+            "lattice.particle_radius_m=nan",
+            "lattice.particle_radius_m",
+            "> 0",
+        ),
+        (
+            "network.throat_radius_mean_m=0.0",
+            "network.throat_radius_mean_m",
+            "> 0",
+        ),
+        (
+            "network.throat_radius_std_m=-1e-9",
+            "network.throat_radius_std_m",
+            "≥ 0",
+        ),
+        (
+            "network.throat_radius_std_m=4e-8",
+            "network.throat_radius_std_m",
+            "mean/3",
+        ),
+        (
+            "network.throat_radius_std_m=nan",
+            "network.throat_radius_std_m",
+            "≥ 0",
+        ),
+        (
+            "network.throat_radius_mean_m=2.49e-7",
+            "network.throat_radius_mean_m",
+            "≤ R",
+        ),
+        (
+            "network.throat_radius_truncation_sigmas=0.0",
+            "network.throat_radius_truncation_sigmas",
+            "≥ 0.1",
+        ),
+        (
+            "boundary_layer.thickness_m=0.0",
+            "boundary_layer.thickness_m",
+            "> 0",
+        ),
+        (
+            "boundary_layer.thickness_m=inf",
+            "boundary_layer.thickness_m",
+            "> 0",
+        ),
         ("air.gas_pressure_pa=-5.0", "air.gas_pressure_pa", "> 0"),
         ("air.temperature_k=0.0", "air.temperature_k", "> 0"),
-        ("air.vapour_diffusivity_m2_s=nan", "air.vapour_diffusivity_m2_s", "> 0"),
-        ("air.relative_humidity=-0.1", "air.relative_humidity", "RH < 1"),
-        ("water.saturation_vapour_pressure_pa=2e5", "water.saturation_vapour_pressure_pa", "p_v* < air.gas_pressure_pa"),
+        (
+            "air.vapour_diffusivity_m2_s=nan",
+            "air.vapour_diffusivity_m2_s",
+            "> 0",
+        ),
+        (
+            "air.relative_humidity=-0.1",
+            "air.relative_humidity",
+            "RH < 1",
+        ),
+        (
+            "water.saturation_vapour_pressure_pa=2e5",
+            "water.saturation_vapour_pressure_pa",
+            "p_v* < air.gas_pressure_pa",
+        ),
         ("water.density_kg_m3=0.0", "water.density_kg_m3", "> 0"),
-        ("water.surface_tension_n_m=-1.0", "water.surface_tension_n_m", "> 0"),
-        ("water.kinematic_viscosity_m2_s=0.0", "water.kinematic_viscosity_m2_s", "> 0"),
+        (
+            "water.surface_tension_n_m=-1.0",
+            "water.surface_tension_n_m",
+            "> 0",
+        ),
+        (
+            "water.kinematic_viscosity_m2_s=0.0",
+            "water.kinematic_viscosity_m2_s",
+            "> 0",
+        ),
         ("forces.scale_n=0.0", "forces.scale_n", "> 0"),
-        ("frames.delta_saturation=0.0", "frames.delta_saturation", "0 < ΔS ≤ 1"),
-        ("frames.delta_saturation=1.5", "frames.delta_saturation", "0 < ΔS ≤ 1"),
+        (
+            "frames.delta_saturation=0.0",
+            "frames.delta_saturation",
+            "0 < ΔS ≤ 1",
+        ),
+        (
+            "frames.delta_saturation=1.5",
+            "frames.delta_saturation",
+            "0 < ΔS ≤ 1",
+        ),
         ("frames.force_change_n=-1.0", "frames.force_change_n", "> 0"),
-        ("frames.keyframe_interval=0", "frames.keyframe_interval", "≥ 1"),
+        (
+            "frames.keyframe_interval=0",
+            "frames.keyframe_interval",
+            "≥ 1",
+        ),
         ("vapour.cg_tolerance=0.1", "vapour.cg_tolerance", "1e-3"),
     ];
     for (set, key, range) in cases {
         let err = Scene::load(None, &[set.to_string()])
             .expect_err(set)
             .to_string();
-        assert!(err.contains(key) && err.contains(range), "--set {set}: {err}");
+        assert!(
+            err.contains(key) && err.contains(range),
+            "--set {set}: {err}"
+        );
     }
 }
 
@@ -129,7 +229,10 @@ fn saturated_air_is_no_drying_not_an_endless_run() {
         vec!["air.far_field_vapour_pressure_pa=3000.0".to_string()],
     ] {
         let err = Scene::load(None, &set).unwrap_err().to_string();
-        assert!(err.contains("no drying under these conditions"), "{set:?}: {err}");
+        assert!(
+            err.contains("no drying under these conditions"),
+            "{set:?}: {err}"
+        );
     }
     // p_v,∞ = p_v* set through the struct, bypassing load, is refused by run too.
     let mut s = Scene::default();
@@ -137,11 +240,17 @@ fn saturated_air_is_no_drying_not_an_endless_run() {
     let mut sink = pnm_producer::sink::MemorySink::default();
     let err = pnm_producer::run(&s, &mut sink, &mut pnm_producer::Silent).unwrap_err();
     assert!(err.to_string().contains("no drying"), "{err}");
-    assert!(sink.messages.is_empty(), "nothing is written for refused input");
+    assert!(
+        sink.messages.is_empty(),
+        "nothing is written for refused input"
+    );
     // Both humidity forms at once are ambiguous.
     let err = Scene::load(
         None,
-        &["air.relative_humidity=0.3".into(), "air.far_field_vapour_pressure_pa=100.0".into()],
+        &[
+            "air.relative_humidity=0.3".into(),
+            "air.far_field_vapour_pressure_pa=100.0".into(),
+        ],
     )
     .unwrap_err()
     .to_string();

@@ -42,7 +42,10 @@ fn wet_surface_evaporates_at_the_one_dimensional_boundary_layer_rate() {
         let rate = phase.refresh_fluxes(&net, &vapour.u, vapour.u_far, true, &[]);
         let expect = one_d_rate(&s, &net);
         let rel = (rate - expect).abs() / expect;
-        assert!(rel < 1e-9, "{p:?} b={b} rh={rh} {solver:?}: {rate} vs {expect} ({rel:e})");
+        assert!(
+            rel < 1e-9,
+            "{p:?} b={b} rh={rh} {solver:?}: {rate} vs {expect} ({rel:e})"
+        );
         let far = vapour.far_field_flux(&net);
         assert!((far - rate).abs() / expect < 1e-9);
     }
@@ -51,7 +54,12 @@ fn wet_surface_evaporates_at_the_one_dimensional_boundary_layer_rate() {
 /// Empties throats in random order (not a physical sequence: it makes
 /// pockets, splits and joins of every kind) and after each step checks the
 /// vapour field against Eq. 1 at every unknown node.
-fn random_emptying_check(solver: SolverKind, max_bordered: u32, seed: u64, p: [u32; 3]) -> Vec<f64> {
+fn random_emptying_check(
+    solver: SolverKind,
+    max_bordered: u32,
+    seed: u64,
+    p: [u32; 3],
+) -> Vec<f64> {
     let mut s = Scene::default();
     s.lattice.particles = p;
     s.vapour.solver = solver;
@@ -83,14 +91,18 @@ fn random_emptying_check(solver: SolverKind, max_bordered: u32, seed: u64, p: [u
                 let bound = if cg { 1e-11 * global } else { 1e-12 * scale };
                 assert!(
                     r.abs() <= bound,
-                    "{solver:?}/{max_bordered} step {k}: node {i} residual {r:e} of {scale:e} ({} unknowns)", res.len()
+                    "{solver:?}/{max_bordered} step {k}: node {i} residual {r:e} of {scale:e} ({} unknowns)",
+                    res.len()
                 );
             }
             // Global balance: evaporation at the menisci = flux to the far field.
             let total = phase.refresh_fluxes(&net, &vapour.u, vapour.u_far, true, &[]);
             if phase.liquid_throats > 0 {
                 let far = vapour.far_field_flux(&net);
-                assert!((far - total).abs() <= 1e-10 * far, "step {k}: {far} vs {total}");
+                assert!(
+                    (far - total).abs() <= 1e-10 * far,
+                    "step {k}: {far} vs {total}"
+                );
             }
             // Pockets and liquid nodes stay exactly at Φ* (u = 0).
             for n in 0..net.node_count {
@@ -141,7 +153,7 @@ fn bordering_matches_refactorisation_during_a_real_drying() {
         let mut snaps = Vec::new();
         while !sim.is_dry() {
             sim.step().unwrap();
-            if sim.events() % 50 == 0 {
+            if sim.events().is_multiple_of(50) {
                 sim.vapour.fill(None);
                 snaps.push((sim.events(), sim.time_s(), sim.vapour.u.clone()));
             }
@@ -152,7 +164,12 @@ fn bordering_matches_refactorisation_during_a_real_drying() {
         assert_eq!(other.len(), fields[0].len());
         for (a, b) in fields[0].iter().zip(other) {
             assert_eq!(a.0, b.0);
-            assert!((a.1 - b.1).abs() <= 1e-9 * a.1, "drying times {} vs {}", a.1, b.1);
+            assert!(
+                (a.1 - b.1).abs() <= 1e-9 * a.1,
+                "drying times {} vs {}",
+                a.1,
+                b.1
+            );
             let umax = a.2.iter().cloned().fold(0.0, f64::max);
             for (x, y) in a.2.iter().zip(&b.2) {
                 assert!((x - y).abs() <= 1e-9 * umax);
@@ -160,4 +177,3 @@ fn bordering_matches_refactorisation_during_a_real_drying() {
         }
     }
 }
-

@@ -19,10 +19,9 @@ impl Codec {
     /// bincode, everything else JSON.
     pub fn of_topic(topic: &str) -> Option<Codec> {
         match topic {
-            topics::FORCES
-            | topics::CONTACT_FORCES
-            | topics::THROAT_GEOMETRY
-            | topics::THROATS => Some(Codec::Bincode),
+            topics::FORCES | topics::CONTACT_FORCES | topics::THROAT_GEOMETRY | topics::THROATS => {
+                Some(Codec::Bincode)
+            }
             topics::HEADER
             | topics::STATS
             | topics::DRYING_END

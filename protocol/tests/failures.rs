@@ -574,3 +574,27 @@ fn file_of_a_killed_writer_keeps_its_complete_chunks() {
     assert_eq!(got[..], msgs[..got.len()]);
     assert_truncated_after(err, got.len(), "killed file writer");
 }
+
+#[test]
+fn a_record_skipped_as_unknown_is_reported_not_lost() {
+    // The mcap reader skips records of unknown opcodes, as the MCAP spec
+    // asks; a damaged chunk opcode would make a whole chunk vanish. The
+    // sequence numbers the sink writes reveal the gap.
+    let msgs = recording(4, 6);
+    let (bytes, ends) = stream_with_ends(&msgs);
+    // Message 5 is on a channel that already exists: its bytes start with
+    // its chunk (opcode 0x06).
+    assert_eq!(msgs[5].topic(), topics::FORCES);
+    let at = ends[4];
+    assert_eq!(bytes[at], 0x06, "a chunk starts here");
+    let mut damaged = bytes.clone();
+    damaged[at] = 0x80;
+    let (got, err) = read_bytes(damaged);
+    assert_eq!(got[..], msgs[..5]);
+    match err {
+        Some(ProtocolError::BadMcap { reason, .. }) => {
+            assert!(reason.contains("sequence number 6"), "{reason}");
+        }
+        other => panic!("expected BadMcap, got {other:?}"),
+    }
+}

@@ -100,10 +100,9 @@ fn codecs_round_trip_every_message_both_ways() {
             m
         );
         let expected = match topic {
-            topics::FORCES
-            | topics::CONTACT_FORCES
-            | topics::THROAT_GEOMETRY
-            | topics::THROATS => Codec::Bincode,
+            topics::FORCES | topics::CONTACT_FORCES | topics::THROAT_GEOMETRY | topics::THROATS => {
+                Codec::Bincode
+            }
             _ => Codec::Json,
         };
         assert_eq!(m.codec(), expected, "{topic}");

@@ -16,6 +16,7 @@ use std::sync::OnceLock;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
+pub use plotters::chart::SeriesLabelPosition;
 pub use plotters::style::{RGBAColor, RGBColor};
 
 use crate::{InspectError, Result};
@@ -102,7 +103,14 @@ impl Scale {
         t.is_finite().then_some(t)
     }
 
-    fn label(self, t: f64) -> String {
+    /// Tick label at transformed value `t` of an axis `span` long
+    /// (transformed units); round-off next to zero is shown as 0.
+    fn label(self, t: f64, span: f64) -> String {
+        let t = if self != Scale::Log && t.abs() < span * 1e-9 {
+            0.0
+        } else {
+            t
+        };
         match self {
             Scale::Linear => tick(t),
             Scale::Reversed => tick(-t),
@@ -155,6 +163,8 @@ pub struct Chart {
     pub size: (u32, u32),
     /// Vertical marker lines at these x values (data units), with labels.
     pub x_marks: Vec<(f64, String)>,
+    /// Where the legend goes (drawn only when a series has a name).
+    pub legend: SeriesLabelPosition,
 }
 
 impl Chart {
@@ -165,6 +175,7 @@ impl Chart {
             y,
             size: (1000, 700),
             x_marks: Vec::new(),
+            legend: SeriesLabelPosition::UpperRight,
         }
     }
 }
@@ -177,7 +188,11 @@ pub fn line_chart(
     y_label: &str,
     series: &[Series],
 ) -> Result<()> {
-    draw_chart(path, &Chart::new(title, Axis::new(x_label), Axis::new(y_label)), series)
+    draw_chart(
+        path,
+        &Chart::new(title, Axis::new(x_label), Axis::new(y_label)),
+        series,
+    )
 }
 
 /// A line chart with the options of `chart`, written as PNG.
@@ -213,8 +228,8 @@ pub fn draw_chart(path: &Path, chart: &Chart, series: &[Series]) -> Result<()> {
         .y_label_area_size(90)
         .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
         .map_err(|e| err(&e))?;
-    let xfmt = move |v: &f64| sx.label(*v);
-    let yfmt = move |v: &f64| sy.label(*v);
+    let xfmt = move |v: &f64| sx.label(*v, xr.1 - xr.0);
+    let yfmt = move |v: &f64| sy.label(*v, yr.1 - yr.0);
     ctx.configure_mesh()
         .x_desc(chart.x.label.as_str())
         .y_desc(chart.y.label.as_str())
@@ -279,7 +294,7 @@ pub fn draw_chart(path: &Path, chart: &Chart, series: &[Series]) -> Result<()> {
     }
     if labelled {
         ctx.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(chart.legend.clone())
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(160, 160, 160))
             .label_font((FONT, 17))
@@ -361,8 +376,12 @@ mod tests {
 
     #[test]
     fn scales_round_trip_their_labels() {
-        assert_eq!(Scale::Reversed.label(Scale::Reversed.forward(0.25).unwrap()), "0.25");
-        assert_eq!(Scale::Log.label(Scale::Log.forward(1e-3).unwrap()), "1e-3");
+        let r = Scale::Reversed;
+        assert_eq!(r.label(r.forward(0.25).unwrap(), 1.0), "0.25");
+        assert_eq!(r.label(1.1e-16, 1.0), "0", "round-off next to zero");
+        assert_eq!(Scale::Linear.label(1e-13, 1e-12), "1.0e-13");
+        let l = Scale::Log;
+        assert_eq!(l.label(l.forward(1e-3).unwrap(), 5.0), "1e-3");
         assert_eq!(Scale::Log.forward(0.0), None);
         assert_eq!(tick(2.5e-7), "2.5e-7");
         assert_eq!(tick(-0.0), "0");

@@ -96,9 +96,10 @@ pub fn slice_chart(path: &Path, slice: &Slice<'_>, items: &[Item]) -> Result<()>
 
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
-    let (left, right) = root.split_horizontally(width - PANEL_PX);
+    // The title spans the image (it is often wider than the map).
+    let body = root.titled(&slice.title, (FONT, 22)).map_err(|e| err(&e))?;
+    let (left, right) = body.split_horizontally(width - PANEL_PX);
     let mut ctx = ChartBuilder::on(&left)
-        .caption(&slice.title, (FONT, 22))
         .margin(MARGIN_PX)
         .x_label_area_size(X_AREA_PX)
         .y_label_area_size(Y_AREA_PX)
@@ -132,7 +133,11 @@ pub fn slice_chart(path: &Path, slice: &Slice<'_>, items: &[Item]) -> Result<()>
                 filled,
             } => {
                 let r = ((radius * px_per_unit).round() as i32).max(1);
-                let style = if filled { c.filled() } else { c.stroke_width(1) };
+                let style = if filled {
+                    c.filled()
+                } else {
+                    c.stroke_width(1)
+                };
                 ctx.draw_series(std::iter::once(Circle::new(centre, r, style)))
                     .map(|_| ())
             }
@@ -141,9 +146,13 @@ pub fn slice_chart(path: &Path, slice: &Slice<'_>, items: &[Item]) -> Result<()>
     }
 
     let text = |s: &str, at: (i32, i32), size: u32| {
-        right.draw(&Text::new(s.to_string(), at, (FONT, size).into_font().color(&BLACK)))
+        right.draw(&Text::new(
+            s.to_string(),
+            at,
+            (FONT, size).into_font().color(&BLACK),
+        ))
     };
-    let mut y = CAPTION_PX as i32 + 20;
+    let mut y = 20;
     for (label, color) in &slice.legend {
         right
             .draw(&Circle::new((20, y + 9), 7, color.filled()))
@@ -169,7 +178,10 @@ pub fn slice_chart(path: &Path, slice: &Slice<'_>, items: &[Item]) -> Result<()>
                 .map_err(|e| err(&e))?;
         }
         right
-            .draw(&Rectangle::new([(20, y), (44, y + bar_h)], BLACK.stroke_width(1)))
+            .draw(&Rectangle::new(
+                [(20, y), (44, y + bar_h)],
+                BLACK.stroke_width(1),
+            ))
             .map_err(|e| err(&e))?;
         text(&tick(bar.hi), (52, y - 8), 16).map_err(|e| err(&e))?;
         text(&tick(bar.lo), (52, y + bar_h - 8), 16).map_err(|e| err(&e))?;

@@ -31,6 +31,9 @@ const NOT_IN: u32 = u32::MAX;
 /// Bordered nodes allowed per √(unknowns of the factor) before a refactorisation.
 const BORDER_PER_SQRT_UNKNOWN: f64 = 8.0;
 
+/// Cap on the stored columns of W (2²⁶ values = 512 MiB).
+const MAX_W_ENTRIES: usize = 1 << 26;
+
 pub struct CholeskySolver {
     n: usize,
     /// b = far-field conductance · u∞ (nonzero on the top layer only).
@@ -84,11 +87,9 @@ impl CholeskySolver {
             self.added_index[v as usize] = NOT_IN;
         }
         self.base_nodes.clear();
-        for i in 0..self.n {
-            if active[i] {
-                self.base_index[i] = self.base_nodes.len() as u32;
-                self.base_nodes.push(i as u32);
-            }
+        for (i, _) in active.iter().enumerate().filter(|a| *a.1) {
+            self.base_index[i] = self.base_nodes.len() as u32;
+            self.base_nodes.push(i as u32);
         }
         let m = self.base_nodes.len();
         let mut col_ptr = Vec::with_capacity(m + 1);
@@ -114,7 +115,11 @@ impl CholeskySolver {
             }
             col_ptr.push(row_idx.len());
         }
-        self.x0 = self.base_nodes.iter().map(|&v| self.rhs[v as usize]).collect();
+        self.x0 = self
+            .base_nodes
+            .iter()
+            .map(|&v| self.rhs[v as usize])
+            .collect();
         if m > 0 {
             let sym = SymbolicSparseColMatRef::new_checked(m, m, &col_ptr, None, &row_idx);
             let symbolic = SymbolicLlt::try_new(sym, Side::Lower)
@@ -184,7 +189,7 @@ impl CholeskySolver {
             l[i] = (s[i] - dot) / row[i];
         }
         let lam2 = s[m] - (0..m).map(|j| l[j] * l[j]).sum::<f64>();
-        if !(lam2 > 1e-12 * s[m].abs()) {
+        if lam2.is_nan() || lam2 <= 1e-12 * s[m].abs() {
             return false;
         }
         l[m] = lam2.sqrt();
@@ -206,8 +211,8 @@ impl CholeskySolver {
             let row = i * (i + 1) / 2;
             y[i] /= self.ls[row + i];
             let yi = y[i];
-            for j in 0..i {
-                y[j] -= self.ls[row + j] * yi;
+            for (yj, l) in y[..i].iter_mut().zip(&self.ls[row..row + i]) {
+                *yj -= l * yi;
             }
         }
         y
@@ -242,18 +247,18 @@ impl GrowingSolver for CholeskySolver {
         new: &[u32],
         _u: &mut [f64],
     ) -> Result<(), Error> {
-        // Assembling costs |U₀|·m per solve while a factorisation costs
-        // roughly |U₀|^1.5–2 (3-D nested dissection), so the balance point
-        // grows like √|U₀|; the factor 8 is the measured optimum at
+        // The m-th bordered node costs O(m²) (its row of S) plus O(m) per
+        // value read, while a factorisation costs roughly |U₀|^1.5–2 (3-D
+        // nested dissection), so the balance point grows like √|U₀|; the factor 8 is the measured optimum at
         // 10×10×20 and 15×15×30 (4 and 16 are slower, 32 twice as slow).
         // Deterministic on purpose: a timing-based rule would change
         // round-off from run to run.
         let limit = ((BORDER_PER_SQRT_UNKNOWN * (self.base_nodes.len() as f64).sqrt()).ceil()
             as usize)
             .max(8)
-            .min(self.max_bordered);
-        let mut ok = self.factorisations > 0
-            && self.added.len() + new.len() <= limit;
+            .min(self.max_bordered)
+            .min(MAX_W_ENTRIES / self.base_nodes.len().max(1));
+        let mut ok = self.factorisations > 0 && self.added.len() + new.len() <= limit;
         if ok {
             for &v in new {
                 if !self.border(net, v as usize) {

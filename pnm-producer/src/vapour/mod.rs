@@ -35,8 +35,13 @@ pub use refactor::RefactorSolver;
 pub trait GrowingSolver {
     /// Adds `new` to the unknowns (they were at u = 0); `active` already
     /// includes them. May leave `u` stale until [`GrowingSolver::fill`].
-    fn grow(&mut self, net: &Network, active: &[bool], new: &[u32], u: &mut [f64])
-    -> Result<(), Error>;
+    fn grow(
+        &mut self,
+        net: &Network,
+        active: &[bool],
+        new: &[u32],
+        u: &mut [f64],
+    ) -> Result<(), Error>;
     /// Makes `u` exact on `rows` (every unknown for `None`). Solvers that
     /// update all of `u` in `grow` need nothing here.
     fn fill(&self, _rows: Option<&[u32]>, _u: &mut [f64]) {}
@@ -176,7 +181,8 @@ impl VapourField {
             }
             self.active_count += activate.len();
             let t0 = Instant::now();
-            self.solver.grow(net, &self.active, &activate, &mut self.u)?;
+            self.solver
+                .grow(net, &self.active, &activate, &mut self.u)?;
             self.solve_time_s += t0.elapsed().as_secs_f64();
             self.solves += 1;
         }
@@ -238,7 +244,8 @@ impl VapourField {
 /// The diagonal of K at node i: every link is gas once i is dry.
 pub(crate) fn diagonal(net: &Network, i: usize) -> f64 {
     net.far_conductance[i]
-        + net.neighbours(i)
+        + net
+            .neighbours(i)
             .map(|k| net.adj_conductance[k])
             .sum::<f64>()
 }

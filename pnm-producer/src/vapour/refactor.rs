@@ -34,8 +34,8 @@ impl RefactorSolver {
         let mut row_idx = Vec::new();
         let mut diag_pos = vec![0; n];
         let mut adj_pos = vec![usize::MAX; net.adj_node.len()];
-        for j in 0..n {
-            diag_pos[j] = row_idx.len();
+        for (j, dp) in diag_pos.iter_mut().enumerate() {
+            *dp = row_idx.len();
             row_idx.push(j);
             let mut lower: Vec<(usize, usize)> = net
                 .neighbours(j)
@@ -88,8 +88,13 @@ impl GrowingSolver for RefactorSolver {
                 }
             }
         }
-        let sym =
-            SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx);
+        let sym = SymbolicSparseColMatRef::new_checked(
+            self.n,
+            self.n,
+            &self.col_ptr,
+            None,
+            &self.row_idx,
+        );
         let llt = Llt::try_new_with_symbolic(
             self.symbolic.clone(),
             SparseColMatRef::new(sym, &self.values),

@@ -390,7 +390,11 @@ impl McapSource {
     /// opcode byte is damaged would vanish without an error; on channels
     /// written by this crate (they carry [`VERSION_METADATA_KEY`]) a
     /// sequence number other than the index reveals the gap.
-    fn check_sequence(&self, raw: &mcap::Message<'static>, index: u64) -> Result<(), ProtocolError> {
+    fn check_sequence(
+        &self,
+        raw: &mcap::Message<'static>,
+        index: u64,
+    ) -> Result<(), ProtocolError> {
         if !raw.channel.metadata.contains_key(VERSION_METADATA_KEY) {
             return Ok(());
         }

@@ -1,0 +1,1228 @@
+//! Static (implicit) relaxation: each drying frame is solved as the
+//! small-displacement equilibrium `K u = F` of the bonded lattice, instead
+//! of being stepped towards it (DESIGN §3; issue 8).
+//!
+//! **Degrees of freedom.** Six per particle: displacement `u` [m] and
+//! rotation `θ` [rad]. The linear system is written in `q = (u, Rθ)` so that
+//! every entry of `K` is in N/m and one grounding ε applies to all DOFs.
+//! Rotations are held at zero when the material does not integrate rotation
+//! (as the dynamic engine, which never turns such particles); a particle with
+//! inverse mass (inertia) zero keeps its displacement (rotation), as there.
+//!
+//! **Stiffness** (the dynamic engine's force laws linearised about the
+//! undeformed lattice, bond normal `n = e_d` fixed). With the contact-point
+//! relative displacement `δ = u_j − u_i + R e × (θ_i + θ_j)` and relative
+//! rotation `φ = θ_j − θ_i`, a pair stores
+//! `U = ½ δᵀ(a e eᵀ + b (I − e eᵀ))δ + ½ φᵀ(k̄_s J e eᵀ + k̄_n I (I − e eᵀ))φ`,
+//! with `a` = contact `K_n` (while the contact is closed, or a contact bond
+//! holds) + `k̄_n A` (parallel bond intact), `b` = contact `K_s` (contact bond
+//! intact, or a closed frictional contact that sticks) + `k̄_s A`; the moment
+//! terms only while a parallel bond is intact. `K = Σ Bᵀ D B + Γᵀ G Γ`
+//! (same form as the time-step bound in [`crate::timestep`]). A frictionless
+//! unbonded contact carries no shear (as in the kernel).
+//!
+//! **Zero modes.** A grounding spring `ε·k_max` (ε = [`DEFAULT_GROUNDING`],
+//! `k_max` the largest diagonal entry) is added to every free DOF so that
+//! the Cholesky factorisation exists whatever is broken. Its effect is then
+//! removed: (1) the load is solved in residual form with iterative
+//! refinement against the *ungrounded* law (each refinement multiplies the
+//! grounding error by `εk/λ`, λ the softest deformation mode), and (2) per
+//! connected cluster (particles joined by any stiffness), the rigid-body
+//! part of the load is removed before the solve and the rigid-body part of
+//! the displacement after it, both mass-weighted — the d'Alembert frame of a
+//! free body, which is where the dynamic engine's momentum conservation puts
+//! it. The six modes of the whole lattice are thus removed exactly; a
+//! cluster that broke free under a net force is solved in its accelerating
+//! frame, and its unbalanced force shows in the residual (the frame is then
+//! not `converged`). A test checks that changing ε by 100× changes the
+//! displacements by less than 10⁻⁹ relative.
+//!
+//! **Nonlinearities.** Compression-only contacts and Coulomb slip by an
+//! active set per frame: a closed contact whose overlap turns negative
+//! opens, an open one with positive overlap closes; a closed frictional
+//! contact whose elastic trial shear (from the offset committed at the end
+//! of the last frame) exceeds `μ F_n` slips: it loses its shear stiffness
+//! and carries `μ F_n t̂` (radial return, t̂ = trial direction) as a load,
+//! updated by fixed point; a slipping one whose trial falls inside the cone
+//! sticks again. At the end of the frame its shear offset is moved so that
+//! the elastic law gives the slip force (the next frame starts from it). Iterate until no state changes
+//! and no offset moves by more than 10⁻¹² of the largest applied force. Bond breakage by sequential
+//! break-and-resolve: after the active set has converged, the intact bond
+//! with the largest stress-to-strength ratio at or above 1 breaks (ties: the
+//! lower bond id), the stiffness is refactorised, the active set re-solved,
+//! and so on until no bond is over its strength. `step_in_frame` of a break
+//! is its order in the frame (0, 1, …). Stresses and crack kinds use the
+//! same functions as the dynamic engine ([`ParallelBond::check`],
+//! [`ContactBond::crack`]).
+//!
+//! **Factorisation reuse.** The sparsity pattern (every lattice pair, 6×6
+//! blocks) is fixed, so the symbolic analysis is done once. The numeric
+//! factorisation is kept as long as the stiffness state (bonds, contact
+//! states, held DOFs) is unchanged: a frame whose active set does not move
+//! costs one residual evaluation and one or two triangular solves.
+//! Refactorising was chosen over low-rank (Woodbury) updates: a bond break
+//! changes `K` by rank 6 (12 DOFs), which costs 12 solves plus a dense
+//! capacitance system per break, and the benchmark shows one
+//! refactorisation costs about as much as those solves at 10×10×20.
+//!
+//! **Reports.** `steps` = number of linear solves rounds (active-set and
+//! break iterations), `unbalanced_ratio` = `‖K u − F‖/‖F‖` (net generalised
+//! force, moments divided by R, over the applied forces), kinetic energy 0.
+
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{MatMut, Side};
+
+use crate::contact_bond::ContactBond;
+use crate::dem::Dem;
+use crate::kernel::{BreakEvent, MODEL_CONTACT, MODEL_PARALLEL};
+use crate::lattice::{AXES, Lattice};
+use crate::parallel_bond::ParallelBond;
+use crate::relax::{RelaxOutcome, Relaxation};
+use crate::vec3::{V3, add, cross, dot, norm, scale, sub};
+
+/// Grounding spring on every DOF, as a fraction of the largest diagonal
+/// stiffness. Small enough that two refinement solves remove its effect
+/// (error ∝ (ε k/λ)² ≪ 10⁻⁹ for λ/k ≥ 10⁻⁴), large enough that the
+/// factorisation's pivots of the rigid modes stay positive (round-off in
+/// `K`'s rigid-mode energy is ~10⁻¹⁵ k).
+pub const DEFAULT_GROUNDING: f64 = 1e-10;
+
+/// A frame is reported converged when the active set converged and the
+/// relative residual is below this.
+pub const RESIDUAL_TOLERANCE: f64 = 1e-9;
+
+/// Refinement stops once the (rigid-mode-free) residual is below this
+/// fraction of the applied load.
+const REFINE_TOLERANCE: f64 = 1e-14;
+const MAX_REFINE: usize = 4;
+
+/// Active-set damping: see [`Solver::update_active_set`].
+const FLIP_FRACTION: f64 = 0.5;
+
+/// Settings of the static engine.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StaticSettings {
+    /// Grounding spring ε (see the module documentation).
+    pub grounding: f64,
+    /// Cap on active-set iterations between two breaks.
+    pub max_active_set_iterations: u64,
+}
+
+impl Default for StaticSettings {
+    fn default() -> Self {
+        Self {
+            grounding: DEFAULT_GROUNDING,
+            max_active_set_iterations: 200,
+        }
+    }
+}
+
+/// Counters of the linear algebra (for benchmarks and tests).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StaticCounters {
+    pub factorisations: u64,
+    pub solves: u64,
+    pub active_set_iterations: u64,
+    /// Time spent in numeric factorisations [s].
+    pub factor_time_s: f64,
+    /// Time spent in triangular solves [s].
+    pub solve_time_s: f64,
+}
+
+/// The static engine: settings plus the solver state, built at the first
+/// frame (it needs the lattice).
+#[derive(Debug, Clone)]
+pub struct StaticRelaxation {
+    pub settings: StaticSettings,
+    state: Option<Box<Solver>>,
+    /// Why the last frame could not be solved, if it could not.
+    pub last_error: Option<String>,
+}
+
+impl PartialEq for StaticRelaxation {
+    /// Engines are equal when configured alike (the solver state is a cache).
+    fn eq(&self, other: &Self) -> bool {
+        self.settings == other.settings
+    }
+}
+
+impl StaticRelaxation {
+    pub fn new(settings: StaticSettings) -> Self {
+        Self {
+            settings,
+            state: None,
+            last_error: None,
+        }
+    }
+
+    pub fn counters(&self) -> StaticCounters {
+        self.state.as_ref().map_or_else(Default::default, |s| s.counters)
+    }
+
+    /// Rotation of every particle [rad] (the dynamic state has none).
+    pub fn rotations(&self) -> Option<&[V3]> {
+        self.state.as_ref().map(|s| s.theta.as_slice())
+    }
+
+    /// Whether the contact of pair `(d, p)` is closed after the last frame.
+    pub fn contact_closed(&self, d: usize, p: usize) -> Option<bool> {
+        self.state.as_ref().map(|s| s.pairs[d].closed[p])
+    }
+
+    /// Net generalised force on every particle (force [N], moment [N m])
+    /// of the current state: `F_ext + Σ pair forces`.
+    pub fn particle_imbalance(&self, dem: &Dem) -> Option<Vec<(V3, V3)>> {
+        let s = self.state.as_ref()?;
+        let mut r = vec![0.0; 6 * dem.lattice.particle_count];
+        s.net_forces(dem, &mut r);
+        let rr = dem.lattice.radius_m;
+        Some(
+            r.chunks_exact(6)
+                .map(|c| ([c[0], c[1], c[2]], [c[3] * rr, c[4] * rr, c[5] * rr]))
+                .collect(),
+        )
+    }
+}
+
+/// Per-direction pair state, indexed by slot like [`crate::state::BondDir`].
+#[derive(Debug, Clone)]
+struct PairDir {
+    /// Contact closed (bears compression; irrelevant while a contact bond holds).
+    closed: Vec<bool>,
+    /// Closed frictional contact slipping this frame.
+    slip: Vec<bool>,
+    /// Shear offset committed at the end of the last frame.
+    s0: Vec<V3>,
+    /// Shear offset of the current iterate: the contact's shear force is
+    /// `−K_s (δ_s − s)`; a slipping contact has `s` moved (return mapping)
+    /// so that this force is `μ F_n t̂`.
+    s_iter: Vec<V3>,
+    /// Shear force of a slipping contact on the upper particle [N].
+    slip_force: Vec<V3>,
+}
+
+/// Forces of one pair from the linearised laws.
+#[derive(Debug, Clone, Copy, Default)]
+struct PairForces {
+    /// Force on the upper particle (−this on the lower) [N].
+    force: V3,
+    moment_lower: V3,
+    moment_upper: V3,
+    contact_normal: f64,
+    contact_shear: V3,
+    bond_normal: f64,
+    bond_shear: V3,
+    bond_moment: V3,
+    /// Tangential relative displacement of the contact points [m].
+    delta_s: V3,
+    overlap: f64,
+}
+
+type M12 = [[f64; 12]; 12];
+
+#[derive(Debug, Clone)]
+struct Cluster {
+    particles: Vec<u32>,
+    centroid: V3,
+    /// Inverse of the (regularised) rotational inertia of the mode, if the
+    /// cluster has a rotational zero mode.
+    j_inv: Option<[[f64; 3]; 3]>,
+    /// The rotational mode includes the particle rotations (`θ = ω`).
+    with_theta: bool,
+}
+
+#[derive(Debug, Clone)]
+struct Solver {
+    dims: [usize; 3],
+    n: usize,
+    radius: f64,
+    rotation: bool,
+    kn: f64,
+    ks: f64,
+    mu: f64,
+    pb: Option<ParallelBond>,
+    cb: Option<ContactBond>,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    values: Vec<f64>,
+    symbolic: SymbolicLlt<usize>,
+    llt: Option<Llt<usize, f64>>,
+    /// Stiffness state the factorisation was made for.
+    factored: Vec<u8>,
+    basis: [[M12; 4]; 3],
+    theta: Vec<V3>,
+    pairs: [PairDir; 3],
+    /// Translation / rotation held (per particle).
+    held_u: Vec<bool>,
+    held_t: Vec<bool>,
+    clusters: Vec<Cluster>,
+    r: Vec<f64>,
+    counters: StaticCounters,
+    grounding: f64,
+}
+
+fn skew(e: V3) -> [[f64; 3]; 3] {
+    [[0.0, -e[2], e[1]], [e[2], 0.0, -e[0]], [-e[1], e[0], 0.0]]
+}
+
+/// `Bᵀ D B` for a 3×12 `B` and `D = a e eᵀ + b (I − e eᵀ)`.
+fn btdb(bm: &[[f64; 12]; 3], e: V3, a: f64, b: f64) -> M12 {
+    let mut out = [[0.0; 12]; 12];
+    let mut d = [[0.0; 3]; 3];
+    for r in 0..3 {
+        for c in 0..3 {
+            let eye = if r == c { 1.0 } else { 0.0 };
+            d[r][c] = a * e[r] * e[c] + b * (eye - e[r] * e[c]);
+        }
+    }
+    for (r, row) in out.iter_mut().enumerate() {
+        for (c, v) in row.iter_mut().enumerate() {
+            let mut s = 0.0;
+            for x in 0..3 {
+                for y in 0..3 {
+                    s += bm[x][r] * d[x][y] * bm[y][c];
+                }
+            }
+            *v = s;
+        }
+    }
+    out
+}
+
+/// Element basis matrices of direction `d` in `q = (u, Rθ)`: normal and
+/// shear translation (`B`), twist and bending (`Γ`, per unit `G/R²`).
+fn basis(d: usize) -> [M12; 4] {
+    let e = AXES[d];
+    let sk = skew(e);
+    let mut bm = [[0.0; 12]; 3];
+    let mut gm = [[0.0; 12]; 3];
+    for x in 0..3 {
+        bm[x][x] = -1.0;
+        bm[x][6 + x] = 1.0;
+        for y in 0..3 {
+            bm[x][3 + y] = sk[x][y];
+            bm[x][9 + y] = sk[x][y];
+        }
+        gm[x][3 + x] = -1.0;
+        gm[x][9 + x] = 1.0;
+    }
+    [
+        btdb(&bm, e, 1.0, 0.0),
+        btdb(&bm, e, 0.0, 1.0),
+        btdb(&gm, e, 1.0, 0.0),
+        btdb(&gm, e, 0.0, 1.0),
+    ]
+}
+
+// Stiffness-state code of a pair.
+const CODE_NORMAL: u8 = 1;
+const CODE_SHEAR: u8 = 2;
+const CODE_BOND: u8 = 4;
+
+fn solve3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
+    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    if !(det.is_finite() && det.abs() > 0.0) {
+        return None;
+    }
+    let mut inv = [[0.0; 3]; 3];
+    for (r, row) in inv.iter_mut().enumerate() {
+        for (c, v) in row.iter_mut().enumerate() {
+            let (r1, r2) = ((c + 1) % 3, (c + 2) % 3);
+            let (c1, c2) = ((r + 1) % 3, (r + 2) % 3);
+            *v = (m[r1][c1] * m[r2][c2] - m[r1][c2] * m[r2][c1]) / det;
+        }
+    }
+    Some(inv)
+}
+
+fn mat_vec(m: &[[f64; 3]; 3], v: V3) -> V3 {
+    [dot(m[0], v), dot(m[1], v), dot(m[2], v)]
+}
+
+impl Solver {
+    fn new(dem: &Dem, grounding: f64) -> Result<Self, String> {
+        let l = &dem.lattice;
+        let n = l.particle_count;
+        let ndof = 6 * n;
+        // Lower-triangle CSC pattern: column (p, a) holds rows (p, a..6)
+        // then the six rows of each upper neighbour in increasing index.
+        let mut col_ptr = Vec::with_capacity(ndof + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for p in 0..n {
+            let ups: Vec<usize> = (0..3)
+                .filter(|&d| l.slot_has_bond(d, p))
+                .map(|d| p + l.strides[d])
+                .collect();
+            for a in 0..6 {
+                for b in a..6 {
+                    row_idx.push(6 * p + b);
+                }
+                for &q in &ups {
+                    for b in 0..6 {
+                        row_idx.push(6 * q + b);
+                    }
+                }
+                col_ptr.push(row_idx.len());
+            }
+        }
+        let sym = SymbolicSparseColMatRef::new_checked(ndof, ndof, &col_ptr, None, &row_idx);
+        let symbolic = SymbolicLlt::try_new(sym, Side::Lower)
+            .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
+        let p = &dem.params;
+        let pair_dir = || PairDir {
+            // Touching at the reference state: the active set opens those in tension.
+            closed: vec![true; n],
+            slip: vec![false; n],
+            s0: vec![[0.0; 3]; n],
+            s_iter: vec![[0.0; 3]; n],
+            slip_force: vec![[0.0; 3]; n],
+        };
+        Ok(Self {
+            dims: l.dims,
+            n,
+            radius: l.radius_m,
+            rotation: dem.effect_set.rotation,
+            kn: p.contact.normal_stiffness_n_m,
+            ks: p.contact.shear_stiffness_n_m,
+            mu: p.contact.friction,
+            pb: if dem.effect_set.model == MODEL_PARALLEL {
+                p.parallel
+            } else {
+                None
+            },
+            cb: if dem.effect_set.model == MODEL_CONTACT {
+                p.contact_bond
+            } else {
+                None
+            },
+            values: vec![0.0; row_idx.len()],
+            col_ptr,
+            row_idx,
+            symbolic,
+            llt: None,
+            factored: Vec::new(),
+            basis: [basis(0), basis(1), basis(2)],
+            theta: vec![[0.0; 3]; n],
+            pairs: [pair_dir(), pair_dir(), pair_dir()],
+            held_u: vec![false; n],
+            held_t: vec![false; n],
+            clusters: Vec::new(),
+            r: vec![0.0; ndof],
+            counters: StaticCounters::default(),
+            grounding,
+        })
+    }
+
+    fn lattice_strides(&self) -> [usize; 3] {
+        [1, self.dims[0], self.dims[0] * self.dims[1]]
+    }
+
+    fn slot_exists(&self, d: usize, p: usize) -> bool {
+        let [px, py, _] = self.dims;
+        let c = [p % px, (p / px) % py, p / (px * py)];
+        c[d] + 1 < self.dims[d]
+    }
+
+    /// Stiffness-state code of pair `(d, p)` given the intact flag.
+    fn code(&self, d: usize, p: usize, intact: bool) -> u8 {
+        let pd = &self.pairs[d];
+        let mut c = 0;
+        let cb_holds = self.cb.is_some() && intact;
+        if cb_holds {
+            c |= CODE_NORMAL | CODE_SHEAR;
+        } else if pd.closed[p] {
+            c |= CODE_NORMAL;
+            // A slipping contact has no shear stiffness: its force μ F_n t̂
+            // is a load (keeping K_s would contract at K_s/(K_s + k̄_s A),
+            // 0.996 for Table 1).
+            if self.mu > 0.0 && !pd.slip[p] {
+                c |= CODE_SHEAR;
+            }
+        }
+        if self.pb.is_some() && intact {
+            c |= CODE_BOND;
+        }
+        c
+    }
+
+    fn signature(&self, dem: &Dem) -> Vec<u8> {
+        let mut s = Vec::with_capacity(4 * self.n);
+        for d in 0..3 {
+            for p in 0..self.n {
+                s.push(if self.slot_exists(d, p) {
+                    self.code(d, p, dem.bonds.dirs[d].intact[p])
+                } else {
+                    0
+                });
+            }
+        }
+        for p in 0..self.n {
+            s.push(self.held_u[p] as u8 | ((self.held_t[p] as u8) << 1));
+        }
+        s
+    }
+
+    fn held(&self, dof: usize) -> bool {
+        let p = dof / 6;
+        if dof % 6 < 3 {
+            self.held_u[p]
+        } else {
+            self.held_t[p]
+        }
+    }
+
+    /// Position in `values` of lower entry (row, col), row ≥ col, for the
+    /// pattern built in [`Self::new`]; `k` = index of `row`'s particle among
+    /// `col`'s particle's upper neighbours (ignored on the diagonal block).
+    fn pos(&self, row: usize, col: usize, k: usize) -> usize {
+        let (pc, a) = (col / 6, col % 6);
+        let start = self.col_ptr[col];
+        if row / 6 == pc {
+            start + (row % 6 - a)
+        } else {
+            start + (6 - a) + 6 * k + row % 6
+        }
+    }
+
+    /// Assemble `K + ε k_max I` (held DOFs: identity rows scaled by k_max).
+    fn assemble(&mut self, dem: &Dem) {
+        self.values.fill(0.0);
+        let strides = self.lattice_strides();
+        let r2 = self.radius * self.radius;
+        for d in 0..3 {
+            for p in 0..self.n {
+                if !self.slot_exists(d, p) {
+                    continue;
+                }
+                let code = self.code(d, p, dem.bonds.dirs[d].intact[p]);
+                let (a, b, twist, bend) = self.coefficients(code);
+                if a == 0.0 && b == 0.0 && twist == 0.0 && bend == 0.0 {
+                    continue;
+                }
+                let q = p + strides[d];
+                // Index of q among p's upper neighbours (strides increase with d).
+                let k = (0..d).filter(|&dd| self.slot_exists(dd, p)).count();
+                let bs = &self.basis[d];
+                for r in 0..12 {
+                    let gr = if r < 6 { 6 * p + r } else { 6 * q + r - 6 };
+                    for c in 0..12 {
+                        let gc = if c < 6 { 6 * p + c } else { 6 * q + c - 6 };
+                        if gr < gc || self.held(gr) || self.held(gc) {
+                            continue;
+                        }
+                        let v = a * bs[0][r][c]
+                            + b * bs[1][r][c]
+                            + twist / r2 * bs[2][r][c]
+                            + bend / r2 * bs[3][r][c];
+                        if v != 0.0 {
+                            let at = self.pos(gr, gc, k);
+                            self.values[at] += v;
+                        }
+                    }
+                }
+            }
+        }
+        let mut kmax: f64 = 0.0;
+        for col in 0..6 * self.n {
+            kmax = kmax.max(self.values[self.col_ptr[col]]);
+        }
+        if !(kmax > 0.0 && kmax.is_finite()) {
+            kmax = 1.0;
+        }
+        for col in 0..6 * self.n {
+            let at = self.col_ptr[col];
+            if self.held(col) {
+                self.values[at] = kmax;
+            } else {
+                self.values[at] += self.grounding * kmax;
+            }
+        }
+    }
+
+    /// `(a, b, k̄_s J, k̄_n I)` of a stiffness-state code.
+    fn coefficients(&self, code: u8) -> (f64, f64, f64, f64) {
+        let mut a = 0.0;
+        let mut b = 0.0;
+        let mut twist = 0.0;
+        let mut bend = 0.0;
+        if code & CODE_NORMAL != 0 {
+            a += self.kn;
+        }
+        if code & CODE_SHEAR != 0 {
+            b += self.ks;
+        }
+        if code & CODE_BOND != 0
+            && let Some(pb) = self.pb
+        {
+            a += pb.normal_n_m;
+            b += pb.shear_n_m;
+            if self.rotation {
+                twist += pb.twisting_nm;
+                bend += pb.bending_nm;
+            }
+        }
+        (a, b, twist, bend)
+    }
+
+    /// Refactorise if the stiffness state changed; rebuild the clusters.
+    fn ensure_factor(&mut self, dem: &Dem) -> Result<(), String> {
+        let sig = self.signature(dem);
+        if self.llt.is_some() && sig == self.factored {
+            return Ok(());
+        }
+        self.assemble(dem);
+        let ndof = 6 * self.n;
+        let t = std::time::Instant::now();
+        let sym =
+            SymbolicSparseColMatRef::new_checked(ndof, ndof, &self.col_ptr, None, &self.row_idx);
+        let llt = Llt::try_new_with_symbolic(
+            self.symbolic.clone(),
+            SparseColMatRef::new(sym, &self.values),
+            Side::Lower,
+        )
+        .map_err(|e| format!("Cholesky factorisation failed: {e:?}"))?;
+        self.counters.factor_time_s += t.elapsed().as_secs_f64();
+        self.counters.factorisations += 1;
+        self.llt = Some(llt);
+        self.factored = sig;
+        self.build_clusters(dem);
+        Ok(())
+    }
+
+    /// Clusters of particles joined by any translational stiffness, with
+    /// their rigid-body modes (see the module documentation).
+    fn build_clusters(&mut self, dem: &Dem) {
+        let n = self.n;
+        let mut parent: Vec<usize> = (0..n).collect();
+        fn find(parent: &mut [usize], mut x: usize) -> usize {
+            while parent[x] != x {
+                parent[x] = parent[parent[x]];
+                x = parent[x];
+            }
+            x
+        }
+        let strides = self.lattice_strides();
+        let mut sheared = vec![false; n];
+        for d in 0..3 {
+            for p in 0..n {
+                if !self.slot_exists(d, p) {
+                    continue;
+                }
+                let code = self.code(d, p, dem.bonds.dirs[d].intact[p]);
+                let (a, b, _, _) = self.coefficients(code);
+                if a > 0.0 || b > 0.0 {
+                    let q = p + strides[d];
+                    let (x, y) = (find(&mut parent, p), find(&mut parent, q));
+                    if x != y {
+                        parent[x.max(y)] = x.min(y);
+                    }
+                    if b > 0.0 {
+                        sheared[p] = true;
+                        sheared[q] = true;
+                    }
+                }
+            }
+        }
+        let mut index = vec![usize::MAX; n];
+        let mut clusters: Vec<Cluster> = Vec::new();
+        for p in 0..n {
+            let root = find(&mut parent, p);
+            if index[root] == usize::MAX {
+                index[root] = clusters.len();
+                clusters.push(Cluster {
+                    particles: Vec::new(),
+                    centroid: [0.0; 3],
+                    j_inv: None,
+                    with_theta: false,
+                });
+            }
+            clusters[index[root]].particles.push(p as u32);
+        }
+        let i_rot = 0.4 * self.radius * self.radius;
+        let lattice = &dem.lattice;
+        clusters.retain(|c| !c.particles.iter().any(|&p| self.held_u[p as usize]));
+        for c in &mut clusters {
+            let m = c.particles.len() as f64;
+            let mut x0 = [0.0; 3];
+            for &p in &c.particles {
+                x0 = add(x0, lattice.position_m(p as usize));
+            }
+            c.centroid = scale(x0, 1.0 / m);
+            let theta_free = self.rotation && c.particles.iter().all(|&p| !self.held_t[p as usize]);
+            let any_shear = c.particles.iter().any(|&p| sheared[p as usize]);
+            // u = ω × x is a zero mode with θ = ω when rotations are free,
+            // with θ = 0 only when nothing in the cluster resists shear.
+            if !(theta_free || !any_shear) {
+                continue;
+            }
+            c.with_theta = theta_free;
+            let mut j = [[0.0; 3]; 3];
+            for &p in &c.particles {
+                let x = sub(lattice.position_m(p as usize), c.centroid);
+                let xx = dot(x, x);
+                for (r, row) in j.iter_mut().enumerate() {
+                    for (s, v) in row.iter_mut().enumerate() {
+                        *v += if r == s { xx } else { 0.0 } - x[r] * x[s];
+                    }
+                }
+            }
+            if theta_free {
+                for (r, row) in j.iter_mut().enumerate() {
+                    row[r] += m * i_rot;
+                }
+            }
+            let tr = j[0][0] + j[1][1] + j[2][2];
+            if tr <= 0.0 {
+                continue;
+            }
+            // A collinear cluster without θ has no mode about its axis:
+            // the regularisation makes that component ~0 instead of singular.
+            for (r, row) in j.iter_mut().enumerate() {
+                row[r] += 1e-12 * tr;
+            }
+            c.j_inv = solve3(&j);
+        }
+        self.clusters = clusters;
+    }
+
+    /// Forces of pair `(d, p)` in the current state.
+    fn pair_forces(&self, dem: &Dem, d: usize, p: usize) -> PairForces {
+        let q = p + self.lattice_strides()[d];
+        let e = AXES[d];
+        let u = &dem.particles.displacement_m;
+        let r = self.radius;
+        let intact = dem.bonds.dirs[d].intact[p];
+        let code = self.code(d, p, intact);
+        let delta = add(
+            sub(u[q], u[p]),
+            scale(cross(e, add(self.theta[p], self.theta[q])), r),
+        );
+        let dn = delta[d];
+        let mut ds = delta;
+        ds[d] = 0.0;
+        let overlap = -dn;
+        let pd = &self.pairs[d];
+        let mut f = PairForces {
+            delta_s: ds,
+            overlap,
+            ..Default::default()
+        };
+        if code & CODE_NORMAL != 0 {
+            f.contact_normal = self.kn * overlap;
+        }
+        if code & CODE_SHEAR != 0 {
+            // A contact bond's offset stays 0: its shear is total-form.
+            f.contact_shear = scale(sub(ds, pd.s_iter[p]), -self.ks);
+        } else if code & CODE_NORMAL != 0 && pd.slip[p] {
+            f.contact_shear = pd.slip_force[p];
+        }
+        if code & CODE_BOND != 0
+            && let Some(pb) = self.pb
+        {
+            f.bond_normal = pb.normal_n_m * overlap;
+            f.bond_shear = scale(ds, -pb.shear_n_m);
+            if self.rotation {
+                let phi = sub(self.theta[q], self.theta[p]);
+                let pn = phi[d];
+                let mut ps = phi;
+                ps[d] = 0.0;
+                f.bond_moment = scale(
+                    add(scale(e, pb.twisting_nm * pn), scale(ps, pb.bending_nm)),
+                    -1.0,
+                );
+            }
+        }
+        let shear = add(f.contact_shear, f.bond_shear);
+        f.force = add(scale(e, f.contact_normal + f.bond_normal), shear);
+        // Shear at the contact point: −R n × F_s on both balls; the bond
+        // moment +M̄ on the upper, −M̄ on the lower (as in the kernel).
+        let t = scale(cross(shear, e), r);
+        f.moment_lower = sub(t, f.bond_moment);
+        f.moment_upper = add(t, f.bond_moment);
+        f
+    }
+
+    /// Net generalised force per DOF in `q` units (force; moment / R).
+    fn net_forces(&self, dem: &Dem, r: &mut [f64]) {
+        let rr = self.radius;
+        for (p, f) in dem.particles.external_force_n.iter().enumerate() {
+            r[6 * p..6 * p + 3].copy_from_slice(f);
+            r[6 * p + 3..6 * p + 6].fill(0.0);
+        }
+        let strides = self.lattice_strides();
+        for d in 0..3 {
+            for p in 0..self.n {
+                if !self.slot_exists(d, p) {
+                    continue;
+                }
+                let q = p + strides[d];
+                let f = self.pair_forces(dem, d, p);
+                for x in 0..3 {
+                    r[6 * q + x] += f.force[x];
+                    r[6 * p + x] -= f.force[x];
+                    r[6 * q + 3 + x] += f.moment_upper[x] / rr;
+                    r[6 * p + 3 + x] += f.moment_lower[x] / rr;
+                }
+            }
+        }
+    }
+
+    /// Remove the rigid-body part of a load (`load`) or of the displacement.
+    fn project(&self, dem: &Dem, r: &mut [f64], theta: Option<&mut [V3]>, load: bool) {
+        let lattice = &dem.lattice;
+        let rr = self.radius;
+        let i_rot = 0.4 * rr * rr;
+        let mut theta = theta;
+        for c in &self.clusters {
+            let m = c.particles.len() as f64;
+            let mut mean = [0.0; 3];
+            for &p in &c.particles {
+                let p = p as usize;
+                mean = add(mean, [r[6 * p], r[6 * p + 1], r[6 * p + 2]]);
+            }
+            mean = scale(mean, 1.0 / m);
+            for &p in &c.particles {
+                let p = p as usize;
+                for x in 0..3 {
+                    r[6 * p + x] -= mean[x];
+                }
+            }
+            let Some(j_inv) = c.j_inv else { continue };
+            // Moment (load) or angular momentum (displacement) about the centroid.
+            let mut l = [0.0; 3];
+            for &p in &c.particles {
+                let pi = p as usize;
+                let x = sub(lattice.position_m(pi), c.centroid);
+                l = add(l, cross(x, [r[6 * pi], r[6 * pi + 1], r[6 * pi + 2]]));
+                if c.with_theta {
+                    let rot = if load {
+                        // Generalised moment is stored / R.
+                        scale([r[6 * pi + 3], r[6 * pi + 4], r[6 * pi + 5]], rr)
+                    } else {
+                        theta.as_ref().map_or([0.0; 3], |t| scale(t[pi], i_rot))
+                    };
+                    l = add(l, rot);
+                }
+            }
+            let w = mat_vec(&j_inv, l);
+            for &p in &c.particles {
+                let pi = p as usize;
+                let x = sub(lattice.position_m(pi), c.centroid);
+                let v = cross(w, x);
+                for k in 0..3 {
+                    r[6 * pi + k] -= v[k];
+                }
+                if c.with_theta {
+                    if load {
+                        for k in 0..3 {
+                            r[6 * pi + 3 + k] -= i_rot * w[k] / rr;
+                        }
+                    } else if let Some(t) = theta.as_mut() {
+                        t[pi] = sub(t[pi], w);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Solve the current stiffness state to equilibrium by residual
+    /// correction (see the module documentation); returns the number of
+    /// triangular solves.
+    fn solve_round(&mut self, dem: &mut Dem) -> u64 {
+        let n = self.n;
+        let fnorm = dem
+            .particles
+            .external_force_n
+            .iter()
+            .map(|f| dot(*f, *f))
+            .sum::<f64>()
+            .sqrt();
+        let mut solves = 0;
+        let mut r = std::mem::take(&mut self.r);
+        let mut last = f64::INFINITY;
+        let mut disp = vec![0.0; 6 * n];
+        for _ in 0..MAX_REFINE {
+            self.net_forces(dem, &mut r);
+            self.project(dem, &mut r, None, true);
+            for (dof, v) in r.iter_mut().enumerate() {
+                if self.held(dof) {
+                    *v = 0.0;
+                }
+            }
+            let rn = r.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if rn <= REFINE_TOLERANCE * fnorm || rn == 0.0 || !(rn < 0.5 * last) {
+                break;
+            }
+            last = rn;
+            let Some(llt) = self.llt.as_ref() else { break };
+            let t = std::time::Instant::now();
+            llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut r, 6 * n, 1));
+            self.counters.solve_time_s += t.elapsed().as_secs_f64();
+            self.counters.solves += 1;
+            solves += 1;
+            // Apply the correction, then remove its rigid-body part.
+            for p in 0..n {
+                for x in 0..3 {
+                    disp[6 * p + x] = dem.particles.displacement_m[p][x] + r[6 * p + x];
+                }
+                let t = scale([r[6 * p + 3], r[6 * p + 4], r[6 * p + 5]], 1.0 / self.radius);
+                self.theta[p] = add(self.theta[p], t);
+            }
+            let mut theta = std::mem::take(&mut self.theta);
+            self.project(dem, &mut disp, Some(&mut theta), false);
+            self.theta = theta;
+            for p in 0..n {
+                dem.particles.displacement_m[p] = [disp[6 * p], disp[6 * p + 1], disp[6 * p + 2]];
+            }
+        }
+        self.r = r;
+        solves
+    }
+
+    /// Update contact states from the current solution; true if anything
+    /// changed (a state, or a slip force by more than `tol` [N]). Only the
+    /// violations within a factor [`FLIP_FRACTION`] of the largest one
+    /// (measured as a force) flip in one iteration: flipping all at once
+    /// makes contacts at overlaps ~10⁻¹³ m chatter, since closing one adds a
+    /// spring K_n ≫ k̄_n A that pushes its neighbours open.
+    fn update_active_set(&mut self, dem: &Dem, tol: f64) -> bool {
+        // (violation [N], d, p, kind): 0 open, 1 close, 2 stick→slip, 3 slip→stick.
+        let mut flips: Vec<(f64, usize, usize, u8)> = Vec::new();
+        let mut changed = false;
+        for d in 0..3 {
+            for p in 0..self.n {
+                if !self.slot_exists(d, p) {
+                    continue;
+                }
+                let intact = dem.bonds.dirs[d].intact[p];
+                if self.cb.is_some() && intact {
+                    continue;
+                }
+                let f = self.pair_forces(dem, d, p);
+                let pd = &mut self.pairs[d];
+                if pd.closed[p] && f.overlap < 0.0 {
+                    flips.push((-f.overlap * self.kn, d, p, 0));
+                    continue;
+                }
+                if !pd.closed[p] {
+                    if f.overlap > 0.0 {
+                        flips.push((f.overlap * self.kn, d, p, 1));
+                    }
+                    continue;
+                }
+                if self.mu <= 0.0 {
+                    continue;
+                }
+                // Elastic predictor from the frame's committed offset; if it
+                // leaves the Coulomb cone, return radially onto it.
+                let limit = self.mu * self.kn * f.overlap.max(0.0);
+                let trial = scale(sub(f.delta_s, pd.s0[p]), -self.ks);
+                let tn = norm(trial);
+                if tn > limit * (1.0 + 1e-12) {
+                    let force = scale(trial, limit / tn);
+                    if pd.slip[p] {
+                        if norm(sub(force, pd.slip_force[p])) > tol {
+                            changed = true;
+                        }
+                        pd.slip_force[p] = force;
+                        pd.s_iter[p] = add(f.delta_s, scale(force, 1.0 / self.ks));
+                    } else {
+                        flips.push((tn - limit, d, p, 2));
+                    }
+                } else if pd.slip[p] {
+                    flips.push((limit - tn, d, p, 3));
+                }
+            }
+        }
+        let vmax = flips.iter().map(|f| f.0).fold(0.0, f64::max);
+        for &(v, d, p, kind) in &flips {
+            if v < FLIP_FRACTION * vmax {
+                continue;
+            }
+            changed = true;
+            let f = self.pair_forces(dem, d, p);
+            let pd = &mut self.pairs[d];
+            match kind {
+                0 => {
+                    pd.closed[p] = false;
+                    pd.slip[p] = false;
+                }
+                1 => {
+                    pd.closed[p] = true;
+                    pd.slip[p] = false;
+                    pd.s_iter[p] = pd.s0[p];
+                }
+                2 => {
+                    let limit = self.mu * self.kn * f.overlap.max(0.0);
+                    let trial = scale(sub(f.delta_s, pd.s0[p]), -self.ks);
+                    let tn = norm(trial);
+                    let force = if tn > 0.0 {
+                        scale(trial, limit / tn)
+                    } else {
+                        [0.0; 3]
+                    };
+                    pd.slip[p] = true;
+                    pd.slip_force[p] = force;
+                    pd.s_iter[p] = add(f.delta_s, scale(force, 1.0 / self.ks));
+                }
+                _ => {
+                    pd.slip[p] = false;
+                    pd.slip_force[p] = [0.0; 3];
+                    pd.s_iter[p] = pd.s0[p];
+                }
+            }
+        }
+        changed
+    }
+
+    /// The intact bond most over its strength: (ratio, d, p), ties to the
+    /// lower bond id.
+    fn most_loaded_bond(&self, dem: &Dem) -> Option<(f64, usize, usize)> {
+        let l = &dem.lattice;
+        let mut best: Option<(f64, u32, usize, usize)> = None;
+        for d in 0..3 {
+            for p in 0..self.n {
+                if !self.slot_exists(d, p) || !dem.bonds.dirs[d].intact[p] {
+                    continue;
+                }
+                let f = self.pair_forces(dem, d, p);
+                let ratio = if let Some(pb) = self.pb {
+                    let (s, t) = pb.stresses(f.bond_normal, f.bond_shear, f.bond_moment, AXES[d]);
+                    (s / pb.normal_strength_pa).max(t / pb.shear_strength_pa)
+                } else if let Some(cb) = self.cb {
+                    (-f.contact_normal / cb.normal_strength_n)
+                        .max(norm(f.contact_shear) / cb.shear_strength_n)
+                } else {
+                    continue;
+                };
+                if ratio >= 1.0 {
+                    let id = l.bond_id(d, p).unwrap_or(u32::MAX);
+                    let better = match best {
+                        None => true,
+                        Some((r, bid, _, _)) => ratio > r || (ratio == r && id < bid),
+                    };
+                    if better {
+                        best = Some((ratio, id, d, p));
+                    }
+                }
+            }
+        }
+        best.map(|(r, _, d, p)| (r, d, p))
+    }
+
+    /// The crack of bond `(d, p)` in the current state, computed by the
+    /// dynamic engine's functions.
+    fn crack(&self, dem: &Dem, d: usize, p: usize) -> Option<BreakEvent> {
+        let f = self.pair_forces(dem, d, p);
+        let c = if let Some(pb) = self.pb {
+            let e = AXES[d];
+            let m_n = dot(f.bond_moment, e);
+            let ms_sq = dot(f.bond_moment, f.bond_moment) - m_n * m_n;
+            // The kernel's check; its squared comparison can disagree with
+            // the ranking's ratio ≥ 1 by round-off, then the plain stresses decide.
+            pb.check(f.bond_normal, dot(f.bond_shear, f.bond_shear), m_n, ms_sq)
+                .or_else(|| {
+                    let (sg, tu) = pb.stresses(f.bond_normal, f.bond_shear, f.bond_moment, e);
+                    pb.crack(sg, tu).map(|k| (k, sg, tu))
+                })
+        } else if let Some(cb) = self.cb {
+            let shear = norm(f.contact_shear);
+            cb.crack(-f.contact_normal, shear).map(|k| {
+                (
+                    k,
+                    -f.contact_normal / cb.area_m2,
+                    shear / cb.area_m2,
+                )
+            })
+        } else {
+            None
+        }?;
+        let q = p + self.lattice_strides()[d];
+        let u = &dem.particles.displacement_m;
+        Some(BreakEvent {
+            dir: d as u8,
+            slot: p as u32,
+            kind: c.0,
+            normal_stress_pa: c.1,
+            shear_stress_pa: c.2,
+            mean_displacement_m: scale(add(u[p], u[q]), 0.5),
+        })
+    }
+
+    /// End of frame: turn slip and separation into shear offsets (so the
+    /// next frame starts from this one's contact forces), and write the
+    /// pair forces into the shared state for snapshots.
+    fn commit(&mut self, dem: &mut Dem) {
+        for d in 0..3 {
+            for p in 0..self.n {
+                if !self.slot_exists(d, p) {
+                    continue;
+                }
+                let f = self.pair_forces(dem, d, p);
+                let cb_holds = self.cb.is_some() && dem.bonds.dirs[d].intact[p];
+                let pd = &mut self.pairs[d];
+                if !cb_holds {
+                    if !pd.closed[p] {
+                        // The dynamic engine resets the shear of a separated contact.
+                        pd.s0[p] = f.delta_s;
+                    } else if pd.slip[p] && self.ks > 0.0 {
+                        // The elastic law from here on gives the slip force.
+                        pd.s0[p] = add(f.delta_s, scale(pd.slip_force[p], 1.0 / self.ks));
+                    } else {
+                        pd.s0[p] = pd.s_iter[p];
+                    }
+                    pd.s_iter[p] = pd.s0[p];
+                    pd.slip[p] = false;
+                    pd.slip_force[p] = [0.0; 3];
+                }
+                let b = &mut dem.bonds.dirs[d];
+                b.contact_shear_n[p] = f.contact_shear;
+                b.bond_shear_n[p] = f.bond_shear;
+                b.bond_moment_nm[p] = f.bond_moment;
+                b.force_n[p] = f.force;
+                b.moment_lower_nm[p] = f.moment_lower;
+                b.moment_upper_nm[p] = f.moment_upper;
+            }
+        }
+        for v in dem.particles.velocity_m_s.iter_mut() {
+            *v = [0.0; 3];
+        }
+        for w in dem.particles.angular_velocity_rad_s.iter_mut() {
+            *w = [0.0; 3];
+        }
+    }
+
+    fn relative_residual(&mut self, dem: &Dem) -> f64 {
+        let mut r = std::mem::take(&mut self.r);
+        self.net_forces(dem, &mut r);
+        let mut num = 0.0;
+        for (dof, v) in r.iter().enumerate() {
+            if !self.held(dof) {
+                num += v * v;
+            }
+        }
+        self.r = r;
+        let den = dem
+            .particles
+            .external_force_n
+            .iter()
+            .map(|f| dot(*f, *f))
+            .sum::<f64>();
+        if num == 0.0 {
+            0.0
+        } else if den > 0.0 {
+            (num / den).sqrt()
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+fn lattice_matches(s: &Solver, l: &Lattice) -> bool {
+    s.dims == l.dims && s.radius == l.radius_m
+}
+
+impl Relaxation for StaticRelaxation {
+    fn name(&self) -> &'static str {
+        "static"
+    }
+
+    fn relax(
+        &mut self,
+        dem: &mut Dem,
+        on_break: &mut dyn FnMut(u32, &BreakEvent, u64),
+    ) -> RelaxOutcome {
+        self.last_error = None;
+        let failed = |dem: &Dem| RelaxOutcome {
+            steps: 0,
+            unbalanced_ratio: f64::INFINITY,
+            converged: false,
+            kinetic_energy_j: 0.0,
+            max_displacement_m: dem.max_displacement_m(),
+            bonds_broken: 0,
+        };
+        if !self
+            .state
+            .as_ref()
+            .is_some_and(|s| lattice_matches(s, &dem.lattice))
+        {
+            match Solver::new(dem, self.settings.grounding) {
+                Ok(s) => self.state = Some(Box::new(s)),
+                Err(e) => {
+                    self.last_error = Some(e);
+                    return failed(dem);
+                }
+            }
+        }
+        let Some(s) = self.state.as_mut() else {
+            return failed(dem);
+        };
+        for p in 0..s.n {
+            s.held_u[p] = dem.particles.inverse_mass_kg[p] == 0.0;
+            s.held_t[p] = !s.rotation || dem.particles.inverse_inertia[p] == 0.0;
+        }
+        let tol = 1e-12
+            * dem
+                .particles
+                .external_force_n
+                .iter()
+                .map(|f| norm(*f))
+                .fold(0.0, f64::max);
+        let mut steps = 0u64;
+        let mut broken = 0u32;
+        let mut active_ok;
+        loop {
+            active_ok = false;
+            for _ in 0..self.settings.max_active_set_iterations.max(1) {
+                if let Err(e) = s.ensure_factor(dem) {
+                    self.last_error = Some(e);
+                    let mut out = failed(dem);
+                    out.steps = steps;
+                    out.bonds_broken = broken;
+                    return out;
+                }
+                s.solve_round(dem);
+                steps += 1;
+                s.counters.active_set_iterations += 1;
+                if !s.update_active_set(dem, tol) {
+                    active_ok = true;
+                    break;
+                }
+            }
+            if !active_ok {
+                // The cap left states updated after the last solve: solve
+                // them, so that the reported state and residual agree.
+                if s.ensure_factor(dem).is_ok() {
+                    s.solve_round(dem);
+                }
+            }
+            let Some((_, d, p)) = s.most_loaded_bond(dem) else {
+                break;
+            };
+            let Some(ev) = s.crack(dem, d, p) else {
+                // Unreachable: the ranking used the same stresses.
+                break;
+            };
+            dem.bonds.dirs[d].intact[p] = false;
+            if let Some(id) = dem.lattice.bond_id(d, p) {
+                on_break(id, &ev, broken as u64);
+            }
+            broken += 1;
+        }
+        s.commit(dem);
+        let ratio = s.relative_residual(dem);
+        RelaxOutcome {
+            steps,
+            unbalanced_ratio: ratio,
+            converged: active_ok && ratio < RESIDUAL_TOLERANCE,
+            kinetic_energy_j: 0.0,
+            max_displacement_m: dem.max_displacement_m(),
+            bonds_broken: broken,
+        }
+    }
+}

@@ -1,0 +1,327 @@
+//! The static (implicit) engine against the laws it must satisfy and
+//! against the dynamic engine. Each test names the law it checks.
+
+mod common;
+
+use common::*;
+use dem_consumer::Dem;
+use dem_consumer::kernel::BreakEvent;
+use dem_consumer::relax::{DynamicRelaxation, RelaxOutcome, Relaxation};
+use dem_consumer::static_relax::{StaticRelaxation, StaticSettings};
+use dem_consumer::vec3::{V3, norm, sub};
+use protocol::{CrackKind, Message};
+
+fn solve_static(dem: &mut Dem, engine: &mut StaticRelaxation) -> (RelaxOutcome, Vec<(u32, BreakEvent, u64)>) {
+    dem.external_forces_changed();
+    let mut breaks = Vec::new();
+    let out = engine.relax(dem, &mut |id, b, k| breaks.push((id, *b, k)));
+    assert!(engine.last_error.is_none(), "{:?}", engine.last_error);
+    (out, breaks)
+}
+
+fn solve_dynamic(dem: &mut Dem, tolerance: f64, max_steps: u64) -> RelaxOutcome {
+    dem.external_forces_changed();
+    let mut e = DynamicRelaxation {
+        tolerance,
+        max_steps,
+        check_interval: 1,
+    };
+    e.relax(dem, &mut |_, _, _| panic!("no bond may break here"))
+}
+
+fn max_rel_diff(a: &[V3], b: &[V3]) -> f64 {
+    let scale = b.iter().map(|&v| norm(v)).fold(0.0, f64::max);
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| norm(sub(x, y)))
+        .fold(0.0, f64::max)
+        / scale
+}
+
+/// Static vs dynamic on a compressed lattice (every contact closed, bonds
+/// unbreakable). The load is tiny (force scale 10⁻¹² N, displacements
+/// ~10⁻⁹ R) so that the dynamic engine's exact geometry (current normals,
+/// exact overlap) differs from linear statics by ≪ 10⁻⁶.
+fn static_vs_dynamic(dims: [usize; 3], text: &str, overrides: &[&str], tolerance: f64) {
+    let fs = 1e-12;
+    let load = capillary_forces(dims, fs, &|_| 1.0);
+    let mut d = dem(dims, text, overrides, fs);
+    d.particles.external_force_n.copy_from_slice(&load);
+    let out = solve_dynamic(&mut d, tolerance, 6_000_000);
+    assert!(out.converged, "dynamic did not converge: {out:?}");
+    let mut s = dem(dims, text, overrides, fs);
+    s.particles.external_force_n.copy_from_slice(&load);
+    let mut engine = StaticRelaxation::new(StaticSettings::default());
+    let (sout, breaks) = solve_static(&mut s, &mut engine);
+    assert!(breaks.is_empty());
+    assert!(sout.converged, "{sout:?}");
+    // The premise: every contact is closed (compressed) in both solutions.
+    let l = s.lattice.clone();
+    for dir in 0..3 {
+        for p in 0..l.particle_count {
+            if l.slot_has_bond(dir, p) {
+                assert!(engine.contact_closed(dir, p).unwrap(), "pair {dir}/{p} open");
+                let (f_n, _) = d.bond_force_components(dir, p);
+                assert!(f_n > 0.0, "dynamic pair {dir}/{p} not compressed");
+            }
+        }
+    }
+    let diff = max_rel_diff(&s.particles.displacement_m, &d.particles.displacement_m);
+    eprintln!("static vs dynamic: {diff:e} after {} dynamic steps", out.steps);
+    assert!(diff < 1e-6, "static vs dynamic displacements differ by {diff:e}");
+}
+
+#[test]
+fn static_equals_dynamic_for_parallel_bonds_and_contacts() {
+    // Law: linear statics of the parallel-bond lattice (normal, shear,
+    // bending, twist springs k̄A, k̄I, k̄J plus compressed contacts K = k/2)
+    // is the limit the damped dynamics relaxes to. Frictionless contacts:
+    // a frictional contact's shear history starts at the step it closes,
+    // which a static solve cannot know.
+    static_vs_dynamic(
+        [3, 3, 4],
+        ALUMINA,
+        &["bond.strength_pa=1e12", "contact.friction=0"],
+        1e-13,
+    );
+}
+
+#[test]
+fn static_equals_dynamic_for_contact_bonds() {
+    // Law: contact bonds are the contact springs K_n, K_s = k/2 in both
+    // signs (no rotation for Table 4), and the static solve is their
+    // equilibrium.
+    static_vs_dynamic(
+        [3, 3, 4],
+        GEL,
+        &["bond.strength_over_force_scale=1e9"],
+        1e-10,
+    );
+}
+
+/// A drying-like, non-uniform load: half the faces wet.
+fn drying_load(dims: [usize; 3], fs: f64) -> Vec<V3> {
+    capillary_forces(dims, fs, &|f| if face_hash(f) < 0.5 { 1.0 } else { 0.0 })
+}
+
+#[test]
+fn static_solution_balances_force_and_moment_at_every_particle() {
+    // Law: static equilibrium — at every particle, capillary force + Σ pair
+    // forces = 0 and Σ pair moments = 0 (Table 1 with friction: contacts
+    // open, stick and slip in the active set), to round-off.
+    let dims = [4, 4, 6];
+    let fs = 1e-9;
+    let mut s = dem(dims, ALUMINA, &["bond.strength_pa=1e12", "contact.friction=0"], fs);
+    s.particles
+        .external_force_n
+        .copy_from_slice(&drying_load(dims, fs));
+    let mut engine = StaticRelaxation::new(StaticSettings::default());
+    let (out, _) = solve_static(&mut s, &mut engine);
+    assert!(out.converged, "{out:?}");
+    assert!(out.unbalanced_ratio < 1e-12, "{out:?}");
+    assert_eq!(out.kinetic_energy_j, 0.0);
+    let fmax = s
+        .particles
+        .external_force_n
+        .iter()
+        .map(|&f| norm(f))
+        .fold(0.0, f64::max);
+    let imbalance = engine.particle_imbalance(&s).unwrap();
+    for (p, (f, m)) in imbalance.iter().enumerate() {
+        assert!(norm(*f) < 1e-12 * fmax, "particle {p}: net force {f:?}");
+        assert!(norm(*m) < 1e-12 * fmax * R, "particle {p}: net moment {m:?}");
+    }
+    // Law: Coulomb — no contact carries more shear than μ F_n (the committed
+    // contact shear is stored in the shared state).
+    let l = s.lattice.clone();
+    for dir in 0..3 {
+        for p in 0..l.particle_count {
+            if !l.slot_has_bond(dir, p) {
+                continue;
+            }
+            let fs_c = norm(s.bonds.dirs[dir].contact_shear_n[p]);
+            let q = p + l.strides[dir];
+            let overlap = -(s.particles.displacement_m[q][dir] - s.particles.displacement_m[p][dir]);
+            let fn_c = 1.5e4 * overlap.max(0.0);
+            assert!(fs_c <= 0.5 * fn_c * (1.0 + 1e-9) + 1e-30, "pair {dir}/{p}");
+        }
+    }
+}
+
+#[test]
+fn frictional_contacts_slip_at_mu_fn_and_open_in_tension() {
+    // Law: Coulomb friction and compression-only contacts, exactly —
+    // every closed contact has |F_s| ≤ μ F_n (some at the limit: slip),
+    // every contact in tension is open and carries nothing; the free
+    // particles are in equilibrium. Unbonded frictional lattice on a held
+    // base, pressed down and pushed sideways.
+    let dims = [3, 3, 3];
+    let mut s = dem(dims, CONTACTS, &[], 1.0);
+    let l = s.lattice.clone();
+    for p in 0..l.particle_count {
+        let c = l.coords(p);
+        if c[2] == 0 {
+            s.particles.inverse_mass_kg[p] = 0.0;
+        }
+        if c[2] == 2 {
+            // Down 1, sideways 0.8 (> μ = 0.5): the top layer must slide on
+            // the middle one unless the others hold it.
+            s.particles.external_force_n[p] = [0.8e-9, 0.0, -1e-9 * (1.0 + c[0] as f64)];
+        }
+    }
+    let mut engine = StaticRelaxation::new(StaticSettings::default());
+    let (out, _) = solve_static(&mut s, &mut engine);
+    assert!(out.converged, "{out:?}");
+    assert!(out.steps > 1, "the active set must iterate: {out:?}");
+    let imbalance = engine.particle_imbalance(&s).unwrap();
+    for (p, (f, _)) in imbalance.iter().enumerate() {
+        if s.particles.inverse_mass_kg[p] > 0.0 {
+            assert!(norm(*f) < 1e-11 * 3e-9, "particle {p}: net force {f:?}");
+        }
+    }
+    let mut at_limit = 0;
+    for dir in 0..3 {
+        for p in 0..l.particle_count {
+            if !l.slot_has_bond(dir, p) {
+                continue;
+            }
+            let q = p + l.strides[dir];
+            let overlap = -(s.particles.displacement_m[q][dir] - s.particles.displacement_m[p][dir]);
+            let (f_n, _) = s.bond_force_components(dir, p);
+            let f_s = norm(s.bonds.dirs[dir].contact_shear_n[p]);
+            if engine.contact_closed(dir, p).unwrap() {
+                assert!(overlap >= 0.0, "closed contact {dir}/{p} in tension");
+                assert!(f_s <= 0.5 * f_n * (1.0 + 1e-9), "pair {dir}/{p}: {f_s} > μ {f_n}");
+                if f_n > 0.0 && f_s >= 0.5 * f_n * (1.0 - 1e-9) {
+                    at_limit += 1;
+                }
+            } else {
+                assert!(overlap <= 0.0, "open contact {dir}/{p} overlaps");
+                assert_eq!(f_s, 0.0);
+            }
+        }
+    }
+    assert!(at_limit > 0, "the load was meant to make contacts slip");
+}
+
+#[test]
+fn grounding_spring_does_not_change_the_displacements() {
+    // Law (zero-mode treatment): the weak grounding spring ε k removes the
+    // six rigid-body modes from the factorisation only; refinement against
+    // the ungrounded law and rigid-mode projection remove its effect:
+    // ε = 1e-10 and ε = 1e-8 agree to < 1e-9 relative.
+    let dims = [4, 4, 6];
+    let fs = 1e-9;
+    let load = drying_load(dims, fs);
+    let run = |eps: f64| {
+        let mut s = dem(dims, ALUMINA, &["bond.strength_pa=1e12", "contact.friction=0"], fs);
+        s.particles.external_force_n.copy_from_slice(&load);
+        let mut engine = StaticRelaxation::new(StaticSettings {
+            grounding: eps,
+            ..Default::default()
+        });
+        let (out, _) = solve_static(&mut s, &mut engine);
+        assert!(out.converged);
+        s.particles.displacement_m
+    };
+    let a = run(1e-10);
+    let b = run(1e-8);
+    let diff = max_rel_diff(&a, &b);
+    assert!(diff < 1e-9, "grounding changes displacements by {diff:e}");
+    // The rigid-body part is removed: zero mean displacement.
+    let mean: V3 = a.iter().fold([0.0; 3], |m, u| dem_consumer::vec3::add(m, *u));
+    let scale = a.iter().map(|&u| norm(u)).fold(0.0, f64::max);
+    assert!(norm(mean) < 1e-9 * scale * a.len() as f64);
+}
+
+/// Whether the bond of a 2-particle lattice breaks under an axial pull F.
+fn pull_breaks(f: f64) -> Option<BreakEvent> {
+    let mut s = dem([2, 1, 1], ALUMINA, &[], 1.0);
+    s.particles.external_force_n[0] = [-f, 0.0, 0.0];
+    s.particles.external_force_n[1] = [f, 0.0, 0.0];
+    let mut engine = StaticRelaxation::new(StaticSettings::default());
+    let (_, breaks) = solve_static(&mut s, &mut engine);
+    breaks.first().map(|b| b.1)
+}
+
+#[test]
+fn single_bond_pull_breaks_at_exactly_sigma_c_times_area() {
+    // Law (Potyondy–Cundall, linear statics): an axially pulled parallel
+    // bond carries F̄_n = −F exactly and breaks as a normal crack at
+    // F = σ̄_c A. Bisection on the load finds the threshold to round-off.
+    let area = std::f64::consts::PI * (0.5858 * R).powi(2);
+    let f_c = 1.6e4 * area;
+    assert!(pull_breaks(f_c * (1.0 - 1e-9)).is_none(), "broke just below");
+    let b = pull_breaks(f_c * (1.0 + 1e-9)).expect("no break just above σ̄_c A");
+    assert_eq!(b.kind, CrackKind::Normal);
+    assert!((b.normal_stress_pa / 1.6e4 - 1.0).abs() < 1e-8);
+    let (mut lo, mut hi) = (0.5 * f_c, 2.0 * f_c);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if pull_breaks(mid).is_some() {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    assert!((hi / f_c - 1.0).abs() < 1e-12, "threshold {hi} vs σ̄_c A = {f_c}");
+}
+
+fn drying_run(threads: usize) -> Vec<Message> {
+    let dims = [5, 5, 10];
+    let fs = 1e-8;
+    let mut msgs = vec![Message::Header(header([5, 5, 10], fs))];
+    msgs.extend(synthetic_drying(dims, fs, 12));
+    let src = source(ALUMINA, &["relaxation.engine=static", "contact.friction=0"]);
+    let (out, summary) = run(msgs, &src, threads);
+    assert_eq!(summary.status, "complete");
+    out
+}
+
+#[test]
+fn break_and_resolve_order_is_deterministic() {
+    // Law (sequential break-and-resolve): the largest over-strength bond
+    // breaks first, then the lattice is re-solved; the sequence is a
+    // function of the input only — two runs, and 1 vs 2 threads, give
+    // identical records; within a frame `step_in_frame` counts 0, 1, 2, ….
+    let a = drying_run(1);
+    let b = drying_run(1);
+    let c = drying_run(2);
+    let breaks = |m: &[Message]| -> Vec<protocol::BondBreak> {
+        m.iter()
+            .filter_map(|x| match x {
+                Message::BondBreak(b) => Some(b.clone()),
+                _ => None,
+            })
+            .collect()
+    };
+    let (ba, bb, bc) = (breaks(&a), breaks(&b), breaks(&c));
+    assert!(!ba.is_empty(), "the force scale should break bonds");
+    assert_eq!(ba, bb);
+    assert_eq!(ba, bc);
+    let mut last: Option<(u64, u64)> = None;
+    for b in &ba {
+        let expected = match last {
+            Some((f, k)) if f == b.frame_seq => k + 1,
+            _ => 0,
+        };
+        assert_eq!(b.step_in_frame, expected, "{b:?}");
+        last = Some((b.frame_seq, b.step_in_frame));
+    }
+    // Every frame reaches equilibrium (a free cluster would show here).
+    for m in &a {
+        if let Message::Equilibrium(e) = m {
+            assert_eq!(e.kinetic_energy_j, 0.0);
+            assert!(e.steps >= 1);
+        }
+    }
+    // The stresses at break exceed the strength, as the dynamic check requires.
+    for b in &ba {
+        let s = if b.kind == CrackKind::Normal {
+            b.normal_stress_pa
+        } else {
+            b.shear_stress_pa
+        };
+        assert!(s >= 1.6e4 * (1.0 - 1e-12), "{b:?}");
+    }
+}
