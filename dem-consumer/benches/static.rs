@@ -33,8 +33,8 @@ struct Result {
     unconverged: u64,
 }
 
-fn drying(dims: [usize; 3], frames: u64) -> Result {
-    let m = source(ALUMINA, &["relaxation.engine=static"])
+fn drying(dims: [usize; 3], frames: u64, friction: &str) -> Result {
+    let m = source(ALUMINA, &["relaxation.engine=static", friction])
         .resolve(R, FORCE_SCALE_N)
         .unwrap();
     let mut dem = Dem::new(Lattice::new(dims, R).unwrap(), m, 1).unwrap();
@@ -103,20 +103,28 @@ fn main() {
             }
         }
     }
+    // Table 1's friction makes the active set chatter (README), so the
+    // frame-rate rows use frictionless contacts; one short friction row shows the cost.
+    let mu0 = "contact.friction=0";
     println!(
-        "Static engine, Table 1 (parallel bonds, friction 0.5, rotation), synthetic drying, force scale {FORCE_SCALE_N:e} N, 1 thread"
+        "Static engine, Table 1 (parallel bonds, rotation; friction 0 unless marked), synthetic drying, force scale {FORCE_SCALE_N:e} N, 1 thread"
     );
     println!(
         "| lattice | frames | wall s | frames/s | breaks | iterations | factorisations | solves | per factorisation | per solve | unconverged frames |"
     );
     println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let short = if quick { 50 } else { 200 };
-    row([10, 10, 20], &drying([10, 10, 20], short));
+    row([10, 10, 20], &drying([10, 10, 20], short, mu0));
     for d in extra {
-        row(d, &drying(d, if quick { 5 } else { 20 }));
+        row(d, &drying(d, if quick { 5 } else { 20 }, mu0));
     }
     if !quick {
         // The full coupled drying: ≈ 4 300 frames (the producer's count at 10×10×20).
-        row([10, 10, 20], &drying([10, 10, 20], 4300));
+        row([10, 10, 20], &drying([10, 10, 20], 4300, mu0));
+        println!("with friction 0.5:");
+        row(
+            [10, 10, 20],
+            &drying([10, 10, 20], 3, "contact.friction=0.5"),
+        );
     }
 }

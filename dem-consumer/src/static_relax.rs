@@ -69,6 +69,10 @@
 //! break iterations), `unbalanced_ratio` = `‖K u − F‖/‖F‖` (net generalised
 //! force, moments divided by R, over the applied forces), kinetic energy 0.
 
+// Indices address several parallel slot arrays (and 12×12 element
+// blocks) at once; iterator chains would hide which DOF is which.
+#![allow(clippy::needless_range_loop)]
+
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
@@ -158,7 +162,9 @@ impl StaticRelaxation {
     }
 
     pub fn counters(&self) -> StaticCounters {
-        self.state.as_ref().map_or_else(Default::default, |s| s.counters)
+        self.state
+            .as_ref()
+            .map_or_else(Default::default, |s| s.counters)
     }
 
     /// Rotation of every particle [rad] (the dynamic state has none).
@@ -657,7 +663,7 @@ impl Solver {
             let any_shear = c.particles.iter().any(|&p| sheared[p as usize]);
             // u = ω × x is a zero mode with θ = ω when rotations are free,
             // with θ = 0 only when nothing in the cluster resists shear.
-            if !(theta_free || !any_shear) {
+            if !theta_free && any_shear {
                 continue;
             }
             c.with_theta = theta_free;
@@ -855,7 +861,7 @@ impl Solver {
                 }
             }
             let rn = r.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if rn <= REFINE_TOLERANCE * fnorm || rn == 0.0 || !(rn < 0.5 * last) {
+            if rn <= REFINE_TOLERANCE * fnorm || rn == 0.0 || rn.is_nan() || rn >= 0.5 * last {
                 break;
             }
             last = rn;
@@ -870,7 +876,10 @@ impl Solver {
                 for x in 0..3 {
                     disp[6 * p + x] = dem.particles.displacement_m[p][x] + r[6 * p + x];
                 }
-                let t = scale([r[6 * p + 3], r[6 * p + 4], r[6 * p + 5]], 1.0 / self.radius);
+                let t = scale(
+                    [r[6 * p + 3], r[6 * p + 4], r[6 * p + 5]],
+                    1.0 / self.radius,
+                );
                 self.theta[p] = add(self.theta[p], t);
             }
             let mut theta = std::mem::take(&mut self.theta);
@@ -1032,13 +1041,8 @@ impl Solver {
                 })
         } else if let Some(cb) = self.cb {
             let shear = norm(f.contact_shear);
-            cb.crack(-f.contact_normal, shear).map(|k| {
-                (
-                    k,
-                    -f.contact_normal / cb.area_m2,
-                    shear / cb.area_m2,
-                )
-            })
+            cb.crack(-f.contact_normal, shear)
+                .map(|k| (k, -f.contact_normal / cb.area_m2, shear / cb.area_m2))
         } else {
             None
         }?;

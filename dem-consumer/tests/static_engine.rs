@@ -11,7 +11,10 @@ use dem_consumer::static_relax::{StaticRelaxation, StaticSettings};
 use dem_consumer::vec3::{V3, norm, sub};
 use protocol::{CrackKind, Message};
 
-fn solve_static(dem: &mut Dem, engine: &mut StaticRelaxation) -> (RelaxOutcome, Vec<(u32, BreakEvent, u64)>) {
+fn solve_static(
+    dem: &mut Dem,
+    engine: &mut StaticRelaxation,
+) -> (RelaxOutcome, Vec<(u32, BreakEvent, u64)>) {
     dem.external_forces_changed();
     let mut breaks = Vec::new();
     let out = engine.relax(dem, &mut |id, b, k| breaks.push((id, *b, k)));
@@ -60,15 +63,24 @@ fn static_vs_dynamic(dims: [usize; 3], text: &str, overrides: &[&str], tolerance
     for dir in 0..3 {
         for p in 0..l.particle_count {
             if l.slot_has_bond(dir, p) {
-                assert!(engine.contact_closed(dir, p).unwrap(), "pair {dir}/{p} open");
+                assert!(
+                    engine.contact_closed(dir, p).unwrap(),
+                    "pair {dir}/{p} open"
+                );
                 let (f_n, _) = d.bond_force_components(dir, p);
                 assert!(f_n > 0.0, "dynamic pair {dir}/{p} not compressed");
             }
         }
     }
     let diff = max_rel_diff(&s.particles.displacement_m, &d.particles.displacement_m);
-    eprintln!("static vs dynamic: {diff:e} after {} dynamic steps", out.steps);
-    assert!(diff < 1e-6, "static vs dynamic displacements differ by {diff:e}");
+    eprintln!(
+        "static vs dynamic: {diff:e} after {} dynamic steps",
+        out.steps
+    );
+    assert!(
+        diff < 1e-6,
+        "static vs dynamic displacements differ by {diff:e}"
+    );
 }
 
 #[test]
@@ -111,7 +123,12 @@ fn static_solution_balances_force_and_moment_at_every_particle() {
     // open, stick and slip in the active set), to round-off.
     let dims = [4, 4, 6];
     let fs = 1e-9;
-    let mut s = dem(dims, ALUMINA, &["bond.strength_pa=1e12", "contact.friction=0"], fs);
+    let mut s = dem(
+        dims,
+        ALUMINA,
+        &["bond.strength_pa=1e12", "contact.friction=0"],
+        fs,
+    );
     s.particles
         .external_force_n
         .copy_from_slice(&drying_load(dims, fs));
@@ -129,7 +146,10 @@ fn static_solution_balances_force_and_moment_at_every_particle() {
     let imbalance = engine.particle_imbalance(&s).unwrap();
     for (p, (f, m)) in imbalance.iter().enumerate() {
         assert!(norm(*f) < 1e-12 * fmax, "particle {p}: net force {f:?}");
-        assert!(norm(*m) < 1e-12 * fmax * R, "particle {p}: net moment {m:?}");
+        assert!(
+            norm(*m) < 1e-12 * fmax * R,
+            "particle {p}: net moment {m:?}"
+        );
     }
     // Law: Coulomb — no contact carries more shear than μ F_n (the committed
     // contact shear is stored in the shared state).
@@ -141,7 +161,8 @@ fn static_solution_balances_force_and_moment_at_every_particle() {
             }
             let fs_c = norm(s.bonds.dirs[dir].contact_shear_n[p]);
             let q = p + l.strides[dir];
-            let overlap = -(s.particles.displacement_m[q][dir] - s.particles.displacement_m[p][dir]);
+            let overlap =
+                -(s.particles.displacement_m[q][dir] - s.particles.displacement_m[p][dir]);
             let fn_c = 1.5e4 * overlap.max(0.0);
             assert!(fs_c <= 0.5 * fn_c * (1.0 + 1e-9) + 1e-30, "pair {dir}/{p}");
         }
@@ -186,12 +207,18 @@ fn frictional_contacts_slip_at_mu_fn_and_open_in_tension() {
                 continue;
             }
             let q = p + l.strides[dir];
-            let overlap = -(s.particles.displacement_m[q][dir] - s.particles.displacement_m[p][dir]);
-            let (f_n, _) = s.bond_force_components(dir, p);
+            let overlap =
+                -(s.particles.displacement_m[q][dir] - s.particles.displacement_m[p][dir]);
+            // Linear overlap: the law the static engine solves (the exact
+            // overlap differs by |δ_s|²/4R, ~2 % under this much sliding).
+            let f_n = 5.0 * overlap.max(0.0);
             let f_s = norm(s.bonds.dirs[dir].contact_shear_n[p]);
             if engine.contact_closed(dir, p).unwrap() {
                 assert!(overlap >= 0.0, "closed contact {dir}/{p} in tension");
-                assert!(f_s <= 0.5 * f_n * (1.0 + 1e-9), "pair {dir}/{p}: {f_s} > μ {f_n}");
+                assert!(
+                    f_s <= 0.5 * f_n * (1.0 + 1e-9),
+                    "pair {dir}/{p}: {f_s} > μ {f_n}"
+                );
                 if f_n > 0.0 && f_s >= 0.5 * f_n * (1.0 - 1e-9) {
                     at_limit += 1;
                 }
@@ -214,7 +241,12 @@ fn grounding_spring_does_not_change_the_displacements() {
     let fs = 1e-9;
     let load = drying_load(dims, fs);
     let run = |eps: f64| {
-        let mut s = dem(dims, ALUMINA, &["bond.strength_pa=1e12", "contact.friction=0"], fs);
+        let mut s = dem(
+            dims,
+            ALUMINA,
+            &["bond.strength_pa=1e12", "contact.friction=0"],
+            fs,
+        );
         s.particles.external_force_n.copy_from_slice(&load);
         let mut engine = StaticRelaxation::new(StaticSettings {
             grounding: eps,
@@ -229,7 +261,9 @@ fn grounding_spring_does_not_change_the_displacements() {
     let diff = max_rel_diff(&a, &b);
     assert!(diff < 1e-9, "grounding changes displacements by {diff:e}");
     // The rigid-body part is removed: zero mean displacement.
-    let mean: V3 = a.iter().fold([0.0; 3], |m, u| dem_consumer::vec3::add(m, *u));
+    let mean: V3 = a
+        .iter()
+        .fold([0.0; 3], |m, u| dem_consumer::vec3::add(m, *u));
     let scale = a.iter().map(|&u| norm(u)).fold(0.0, f64::max);
     assert!(norm(mean) < 1e-9 * scale * a.len() as f64);
 }
@@ -251,7 +285,10 @@ fn single_bond_pull_breaks_at_exactly_sigma_c_times_area() {
     // F = σ̄_c A. Bisection on the load finds the threshold to round-off.
     let area = std::f64::consts::PI * (0.5858 * R).powi(2);
     let f_c = 1.6e4 * area;
-    assert!(pull_breaks(f_c * (1.0 - 1e-9)).is_none(), "broke just below");
+    assert!(
+        pull_breaks(f_c * (1.0 - 1e-9)).is_none(),
+        "broke just below"
+    );
     let b = pull_breaks(f_c * (1.0 + 1e-9)).expect("no break just above σ̄_c A");
     assert_eq!(b.kind, CrackKind::Normal);
     assert!((b.normal_stress_pa / 1.6e4 - 1.0).abs() < 1e-8);
@@ -264,13 +301,18 @@ fn single_bond_pull_breaks_at_exactly_sigma_c_times_area() {
             lo = mid;
         }
     }
-    assert!((hi / f_c - 1.0).abs() < 1e-12, "threshold {hi} vs σ̄_c A = {f_c}");
+    assert!(
+        (hi / f_c - 1.0).abs() < 1e-12,
+        "threshold {hi} vs σ̄_c A = {f_c}"
+    );
 }
 
 fn drying_run(threads: usize) -> Vec<Message> {
     let dims = [5, 5, 10];
-    let fs = 1e-8;
+    let fs = 1e-7;
     let mut msgs = vec![Message::Header(header([5, 5, 10], fs))];
+    // Frictionless contacts: Table 1's friction makes the active set chatter
+    // (see the README), which would only slow this test down.
     msgs.extend(synthetic_drying(dims, fs, 12));
     let src = source(ALUMINA, &["relaxation.engine=static", "contact.friction=0"]);
     let (out, summary) = run(msgs, &src, threads);

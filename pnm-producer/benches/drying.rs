@@ -85,23 +85,22 @@ fn child_full(args: &[String]) {
     );
 }
 
-/// Child: the first part of a drying (down to saturation 0.8) with one
-/// solver strategy; reports solves, factorisations, CG iterations, time.
+/// Child: a drying down to saturation `stop` (or until `cap` seconds of
+/// wall time) with one solver strategy; reports the saturation reached,
+/// events, solves, factorisations, CG iterations and time.
 fn child_solver(args: &[String]) {
     let p = [
         args[0].parse().unwrap(),
         args[1].parse().unwrap(),
         args[2].parse().unwrap(),
     ];
-    let s = scene(
-        p,
-        RegimeKind::Nonviscous,
-        parse_solver(&args[3]),
-        args[4].parse().unwrap(),
-    );
+    let regime = parse_regime(&args[5]);
+    let stop: f64 = args[6].parse().unwrap();
+    let cap: f64 = args[7].parse().unwrap();
+    let s = scene(p, regime, parse_solver(&args[3]), args[4].parse().unwrap());
     let t0 = Instant::now();
     let mut sim = Simulation::new(&s).expect("scene");
-    while !sim.is_dry() && sim.saturation() > 0.8 {
+    while !sim.is_dry() && sim.saturation() > stop && t0.elapsed().as_secs_f64() < cap {
         sim.step().expect("step");
     }
     println!(
@@ -218,14 +217,27 @@ fn main() {
         "\n## Vapour solver strategies\n\n10×10×20: full drying, nonviscous. 20×20×40: immobile, from S = 1 to 0.9 \
          (front moving down, unknowns growing from 3.6k), or {CAP_S} s of wall time, whichever comes first.\n"
     );
-    println!("| lattice | strategy | reached S | solves | factorisations | CG iterations | vapour [s] | per solve [ms] |");
+    println!(
+        "| lattice | strategy | reached S | solves | factorisations | CG iterations | vapour [s] | per solve [ms] |"
+    );
     println!("|---|---|---:|---:|---:|---:|---:|---:|");
-    for (p, regime, stop) in [([10u32, 10, 20], "nonviscous", 0.0), ([20, 20, 40], "immobile", 0.9)] {
+    for (p, regime, stop) in [
+        ([10u32, 10, 20], "nonviscous", 0.0),
+        ([20, 20, 40], "immobile", 0.9),
+    ] {
         let mut best: Option<(String, f64)> = None;
         for (name, solver, mb) in [
             ("Cholesky, bordered (default)", "cholesky", 4096u32),
-            ("Cholesky, refactorised every solve, symbolic cached", "refactor", 0),
-            ("Cholesky, refactorised every solve, active set only", "cholesky", 0),
+            (
+                "Cholesky, refactorised every solve, symbolic cached",
+                "refactor",
+                0,
+            ),
+            (
+                "Cholesky, refactorised every solve, active set only",
+                "cholesky",
+                0,
+            ),
             ("CG, Jacobi, warm-started, tol 1e-12", "cg", 0),
         ] {
             let r = spawn(&[
@@ -253,7 +265,10 @@ fn main() {
             }
         }
         if let Some((name, _)) = best {
-            println!("| {}×{}×{} | **fastest per solve: {name}** | | | | | | |", p[0], p[1], p[2]);
+            println!(
+                "| {}×{}×{} | **fastest per solve: {name}** | | | | | | |",
+                p[0], p[1], p[2]
+            );
         }
     }
 }
