@@ -179,14 +179,12 @@ fn main() {
     }
     // Uniform mass scaling leaves the step sequence unchanged (dem-consumer
     // README): one row shows it.
-    for ms in ["100"] {
-        settings.push(setting(
-            "mass scaling",
-            &format!("mass ×{ms}"),
-            &[],
-            &[&format!("relaxation.mass_scaling={ms}")],
-        ));
-    }
+    settings.push(setting(
+        "mass scaling",
+        "mass ×100",
+        &[],
+        &["relaxation.mass_scaling=100"],
+    ));
     for ds in ["0.05", "0.02"] {
         settings.push(setting(
             "frame policy",
