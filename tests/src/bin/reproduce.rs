@@ -225,6 +225,7 @@ fn table3() {
         ("immobile", [(1490.0, 20.0), (1350.0, 29.0), (2850.0, 39.0)]),
     ];
     let mut rows = Vec::new();
+    let mut series = Vec::new();
     for (regime, _) in &paper {
         let (mut normal, mut shear, mut total) = (Vec::new(), Vec::new(), Vec::new());
         for seed in 1..=10u64 {
@@ -256,6 +257,15 @@ fn table3() {
             );
         }
         rows.push([mean_std(&normal), mean_std(&shear), mean_std(&total)]);
+        for (kind, v) in [("normal", &normal), ("shear", &shear)] {
+            series.push(Series::new(
+                &format!("{regime} {kind}"),
+                v.iter()
+                    .enumerate()
+                    .map(|(i, c)| ((i + 1) as f64, *c))
+                    .collect(),
+            ));
+        }
     }
     println!(
         "{:<16}{:>24}{:>24}",
@@ -274,6 +284,16 @@ fn table3() {
         }
         println!();
     }
+    let png = dir.join("table3.png");
+    line_chart(
+        &png,
+        "Cracks per seed, 10×10×20 (Table 3)",
+        "network seed",
+        "cracks at the end of drying",
+        &series,
+        false,
+    );
+    println!("plot: {}", png.display());
 }
 
 /// Soft gel: full capillary forces at once, then released as the surface
