@@ -17,6 +17,8 @@ use pnm_producer::{Scene, Silent, Simulation};
 
 const DEFAULT_SIZES: &str = "5x5x10,10x10x20,20x20x40,25x25x50";
 
+const TABLE_HEADER: &str = "| lattice | regime | throats | events | vapour solves | wall [s] | CPU [s] | vapour [s] | events/s (CPU) | peak RSS [MiB] | drying time [s] |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|";
+
 /// Wall-time cap of one solver-comparison run [s].
 const CAP_S: f64 = 120.0;
 
@@ -39,6 +41,19 @@ fn peak_memory_kib() -> u64 {
                 .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
         })
         .unwrap_or(0)
+}
+
+/// CPU time of this process [s] (scheduler run time, so other processes on
+/// a busy machine do not inflate it the way they inflate wall time).
+fn cpu_time_s() -> f64 {
+    std::fs::read_to_string("/proc/self/schedstat")
+        .ok()
+        .and_then(|s| {
+            s.split_whitespace()
+                .next()
+                .and_then(|v| v.parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |ns| ns * 1e-9)
 }
 
 fn parse_regime(s: &str) -> RegimeKind {
@@ -67,8 +82,10 @@ fn child_full(args: &[String]) {
     let s = scene(p, parse_regime(&args[3]), SolverKind::Cholesky, 4096);
     let mut sink = NullSink::default();
     let t0 = Instant::now();
+    let cpu0 = cpu_time_s();
     let end = pnm_producer::run(&s, &mut sink, &mut Silent).expect("run");
     let wall = t0.elapsed().as_secs_f64();
+    let cpu = cpu_time_s() - cpu0;
     let vapour_s = end
         .effects
         .iter()
@@ -76,7 +93,7 @@ fn child_full(args: &[String]) {
         .map_or(0.0, |e| e.time_s);
     let throats = pnm_producer::network::throat_count(p);
     println!(
-        "RESULT {throats} {} {} {wall} {vapour_s} {} {} {}",
+        "RESULT {throats} {} {} {wall} {vapour_s} {} {} {} {cpu}",
         end.events,
         end.vapour_solves,
         peak_memory_kib(),
@@ -168,10 +185,7 @@ fn main() {
         .collect();
 
     println!("## Full drying (Cholesky with bordering, frames to a null sink)\n");
-    println!(
-        "| lattice | regime | throats | events | vapour solves | wall [s] | vapour [s] | events/s | peak RSS [MiB] | drying time [s] |"
-    );
-    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("{TABLE_HEADER}");
     for regime in ["nonviscous", "immobile"] {
         let mut points = Vec::new();
         for p in &sizes {
@@ -182,30 +196,27 @@ fn main() {
                 p[2].to_string(),
                 regime.into(),
             ]);
-            let (throats, events, solves, wall, vap, rss, t) =
-                (r[0], r[1], r[2], r[3], r[4], r[5], r[6]);
+            let (throats, events, solves, wall, vap, rss, t, cpu) =
+                (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[8]);
             println!(
-                "| {}×{}×{} | {regime} | {throats} | {events} | {solves} | {wall:.3} | {vap:.3} | {:.0} | {:.1} | {t:.4} |",
+                "| {}×{}×{} | {regime} | {throats} | {events} | {solves} | {wall:.3} | {cpu:.3} | {vap:.3} | {:.0} | {:.1} | {t:.4} |",
                 p[0],
                 p[1],
                 p[2],
-                events / wall,
+                events / cpu,
                 rss / 1024.0
             );
             if throats >= 4000.0 {
-                points.push((throats, wall));
+                points.push((throats, cpu));
             }
         }
         if points.len() >= 2 {
             println!(
-                "\n{regime}: wall time ∝ N^{:.2} in the number of throats N (fit over the sizes with N ≥ 4000)\n",
+                "\n{regime}: CPU time ∝ N^{:.2} in the number of throats N (fit over the sizes with N ≥ 4000)\n",
                 fit_exponent(&points)
             );
             if regime == "nonviscous" {
-                println!(
-                    "| lattice | regime | throats | events | vapour solves | wall [s] | vapour [s] | events/s | peak RSS [MiB] | drying time [s] |"
-                );
-                println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+                println!("{TABLE_HEADER}");
             }
         }
     }
