@@ -17,7 +17,7 @@ use pnm_producer::{Scene, Silent, Simulation};
 
 const DEFAULT_SIZES: &str = "5x5x10,10x10x20,20x20x40,25x25x50";
 
-const TABLE_HEADER: &str = "| lattice | regime | throats | events | vapour solves | wall [s] | CPU [s] | vapour [s] | events/s (CPU) | peak RSS [MiB] | drying time [s] |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|";
+const TABLE_HEADER: &str = "| lattice | regime | throats | events | vapour solves | wall [s] | CPU [s] | vapour, wall [s] | events/s (CPU) | peak RSS [MiB] | drying time [s] |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|";
 
 /// Wall-time cap of one solver-comparison run [s].
 const CAP_S: f64 = 120.0;
