@@ -25,16 +25,9 @@ impl ContactBond {
         if tension < self.normal_strength_n && shear < self.shear_strength_n {
             return None;
         }
-        let rn = tension / self.normal_strength_n;
-        let rs = shear / self.shear_strength_n;
-        if rn >= 1.0 || rs >= 1.0 {
-            Some(if rn >= rs {
-                CrackKind::Normal
-            } else {
-                CrackKind::Shear
-            })
-        } else {
-            None
-        }
+        crate::crack::from_ratios(
+            tension / self.normal_strength_n,
+            shear / self.shear_strength_n,
+        )
     }
 }

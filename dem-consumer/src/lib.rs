@@ -20,6 +20,7 @@
 pub mod cli;
 pub mod contact;
 pub mod contact_bond;
+pub mod crack;
 pub mod damping;
 pub mod dem;
 pub mod effects;

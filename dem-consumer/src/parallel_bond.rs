@@ -109,16 +109,9 @@ impl ParallelBond {
     /// (normal on a tie).
     #[inline(always)]
     pub fn crack(&self, sigma: f64, tau: f64) -> Option<CrackKind> {
-        let rn = sigma / self.normal_strength_pa;
-        let rs = tau / self.shear_strength_pa;
-        if rn >= 1.0 || rs >= 1.0 {
-            Some(if rn >= rs {
-                CrackKind::Normal
-            } else {
-                CrackKind::Shear
-            })
-        } else {
-            None
-        }
+        crate::crack::from_ratios(
+            sigma / self.normal_strength_pa,
+            tau / self.shear_strength_pa,
+        )
     }
 }

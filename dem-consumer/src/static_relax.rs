@@ -84,6 +84,7 @@ use crate::kernel::{BreakEvent, MODEL_CONTACT, MODEL_PARALLEL};
 use crate::lattice::{AXES, Lattice};
 use crate::parallel_bond::ParallelBond;
 use crate::relax::{RelaxOutcome, Relaxation};
+use crate::timestep::{self, M12};
 use crate::vec3::{V3, add, cross, dot, norm, scale, sub};
 
 /// Grounding spring on every DOF, as a fraction of the largest diagonal
@@ -226,8 +227,6 @@ struct PairForces {
     overlap: f64,
 }
 
-type M12 = [[f64; 12]; 12];
-
 #[derive(Debug, Clone)]
 struct Cluster {
     particles: Vec<u32>,
@@ -269,31 +268,10 @@ struct Solver {
     grounding: f64,
 }
 
-fn skew(e: V3) -> [[f64; 3]; 3] {
-    [[0.0, -e[2], e[1]], [e[2], 0.0, -e[0]], [-e[1], e[0], 0.0]]
-}
-
-/// `Bᵀ D B` for a 3×12 `B` and `D = a e eᵀ + b (I − e eᵀ)`.
+/// `Bᵀ D B` as a fresh matrix (see [`timestep::btdb`]).
 fn btdb(bm: &[[f64; 12]; 3], e: V3, a: f64, b: f64) -> M12 {
     let mut out = [[0.0; 12]; 12];
-    let mut d = [[0.0; 3]; 3];
-    for r in 0..3 {
-        for c in 0..3 {
-            let eye = if r == c { 1.0 } else { 0.0 };
-            d[r][c] = a * e[r] * e[c] + b * (eye - e[r] * e[c]);
-        }
-    }
-    for (r, row) in out.iter_mut().enumerate() {
-        for (c, v) in row.iter_mut().enumerate() {
-            let mut s = 0.0;
-            for x in 0..3 {
-                for y in 0..3 {
-                    s += bm[x][r] * d[x][y] * bm[y][c];
-                }
-            }
-            *v = s;
-        }
-    }
+    timestep::btdb(bm, e, a, b, &mut out);
     out
 }
 
@@ -301,19 +279,8 @@ fn btdb(bm: &[[f64; 12]; 3], e: V3, a: f64, b: f64) -> M12 {
 /// shear translation (`B`), twist and bending (`Γ`, per unit `G/R²`).
 fn basis(d: usize) -> [M12; 4] {
     let e = AXES[d];
-    let sk = skew(e);
-    let mut bm = [[0.0; 12]; 3];
-    let mut gm = [[0.0; 12]; 3];
-    for x in 0..3 {
-        bm[x][x] = -1.0;
-        bm[x][6 + x] = 1.0;
-        for y in 0..3 {
-            bm[x][3 + y] = sk[x][y];
-            bm[x][9 + y] = sk[x][y];
-        }
-        gm[x][3 + x] = -1.0;
-        gm[x][9 + x] = 1.0;
-    }
+    // In q = (u, Rθ) the lever arm is absorbed into the DOF: unit lever.
+    let (bm, gm) = timestep::contact_kinematics(e, 1.0);
     [
         btdb(&bm, e, 1.0, 0.0),
         btdb(&bm, e, 0.0, 1.0),

@@ -41,14 +41,36 @@ pub struct TimeStepBound {
     pub critical_s: f64,
 }
 
-type M12 = [[f64; 12]; 12];
+pub(crate) type M12 = [[f64; 12]; 12];
 
 fn skew(e: [f64; 3]) -> [[f64; 3]; 3] {
     [[0.0, -e[2], e[1]], [e[2], 0.0, -e[0]], [-e[1], e[0], 0.0]]
 }
 
+/// Contact-point kinematics of a pair along axis `e` with lever arm
+/// `lever`: `B` maps the DOFs (u_i, θ_i, u_j, θ_j) to the relative
+/// displacement `δ = u_j − u_i + lever·[e]×(θ_i + θ_j)`, `Γ` to the relative
+/// rotation `φ = θ_j − θ_i`. Shared by the time-step bound and the static
+/// stiffness so both see the same pair.
+pub(crate) fn contact_kinematics(e: [f64; 3], lever: f64) -> ([[f64; 12]; 3], [[f64; 12]; 3]) {
+    let sk = skew(e);
+    let mut bm = [[0.0; 12]; 3];
+    let mut gm = [[0.0; 12]; 3];
+    for x in 0..3 {
+        bm[x][x] = -1.0;
+        bm[x][6 + x] = 1.0;
+        for y in 0..3 {
+            bm[x][3 + y] = lever * sk[x][y];
+            bm[x][9 + y] = lever * sk[x][y];
+        }
+        gm[x][3 + x] = -1.0;
+        gm[x][9 + x] = 1.0;
+    }
+    (bm, gm)
+}
+
 /// `Bᵀ D B` for a 3×12 `B` and a diagonal-in-(e, ⊥e) `D = a e eᵀ + b (I − e eᵀ)`.
-fn btdb(bm: &[[f64; 12]; 3], e: [f64; 3], a: f64, b: f64, out: &mut M12) {
+pub(crate) fn btdb(bm: &[[f64; 12]; 3], e: [f64; 3], a: f64, b: f64, out: &mut M12) {
     let mut d = [[0.0; 3]; 3];
     for r in 0..3 {
         for c in 0..3 {
@@ -97,19 +119,7 @@ pub fn critical_time_step(
     for (d, &e) in AXES.iter().enumerate() {
         // Contact-point relative displacement δ = u_j − u_i + R [e]× (θ_i + θ_j),
         // relative rotation φ = θ_j − θ_i. DOFs: u_i, θ_i, u_j, θ_j.
-        let sk = skew(e);
-        let mut bm = [[0.0; 12]; 3];
-        let mut gm = [[0.0; 12]; 3];
-        for x in 0..3 {
-            bm[x][x] = -1.0;
-            bm[x][6 + x] = 1.0;
-            for y in 0..3 {
-                bm[x][3 + y] = r * sk[x][y];
-                bm[x][9 + y] = r * sk[x][y];
-            }
-            gm[x][3 + x] = -1.0;
-            gm[x][9 + x] = 1.0;
-        }
+        let (bm, gm) = contact_kinematics(e, r);
         let mut kb: M12 = [[0.0; 12]; 12];
         let mut cb: M12 = [[0.0; 12]; 12];
         btdb(&bm, e, springs.normal_n_m, springs.shear_n_m, &mut kb);
