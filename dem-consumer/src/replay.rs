@@ -115,9 +115,11 @@ pub fn replay_with(
                     f.seq
                 ))),
             },
-            m @ (Message::Stats(_) | Message::DryingEnd(_)) => {
-                sink.write(&m).map_err(DemError::from)
-            }
+            // The drying side's records are copied so one output file tells the whole story.
+            m @ (Message::Stats(_)
+            | Message::DryingEnd(_)
+            | Message::ThroatGeometry(_)
+            | Message::Throats(_)) => sink.write(&m).map_err(DemError::from),
             // Mechanics records in the input (a re-fed output) are not ours to repeat.
             _ => Ok(()),
         };

@@ -5,11 +5,12 @@ use std::time::Instant;
 
 use protocol::{
     DryingEnd, DryingPeriod, DryingStats, EffectCounter, ForceFrame, INCIDENCE_CONVENTION, Message,
-    MessageSink, PROTOCOL_VERSION, RecordingHeader,
+    MessageSink, PROTOCOL_VERSION, RecordingHeader, ThroatGeometry, ThroatSaturations,
 };
 
 use crate::error::Error;
 use crate::frames::{ForceTracker, FramePolicy};
+use crate::network::{Network, ThroatAxis};
 use crate::regime::CLUSTER_LABELLING;
 use crate::scene::Scene;
 use crate::simulation::Simulation;
@@ -17,6 +18,7 @@ use crate::simulation::Simulation;
 /// Names of the drying-side effects reported in `DryingEnd.effects`.
 pub const VAPOUR_SOLVE: &str = "vapour_solve";
 pub const FORCE_FRAMES: &str = "force_frames";
+pub const THROAT_FRAMES: &str = "throat_frames";
 
 /// What the loop reports after each event (the binary draws a progress bar).
 #[derive(Debug, Clone)]
@@ -50,6 +52,8 @@ struct Recorder<'a> {
     forces: Option<ForceTracker>,
     policy: FramePolicy,
     frames: u64,
+    /// Throat saturations written (values), for the effect counter.
+    throat_values: u64,
 }
 
 /// Runs a scene to the dry state (or until the observer asks to stop),
@@ -79,8 +83,12 @@ pub fn run(
         sim,
         forces,
         frames: 0,
+        throat_values: 0,
     };
     sink.write(&Message::Header(rec.header(scale)))?;
+    if scene.output.throats {
+        sink.write(&Message::ThroatGeometry(throat_geometry(&rec.sim.net)))?;
+    }
     match rec.drive(sink, observer) {
         Ok(status) => {
             let end = rec.end(status, wall.elapsed().as_secs_f64());
@@ -203,6 +211,15 @@ impl Recorder<'_> {
                 events: sim.events(),
             }))?;
         }
+        if self.scene.output.throats {
+            let n = sim.net.throat_count;
+            sink.write(&Message::Throats(ThroatSaturations {
+                seq,
+                time_s: sim.time_s(),
+                saturation: (0..n).map(|t| sim.phase.saturation_of(t) as f32).collect(),
+            }))?;
+            self.throat_values += n as u64;
+        }
         self.policy.emitted(saturation);
         self.frames += 1;
         Ok(())
@@ -233,6 +250,12 @@ impl Recorder<'_> {
             work: self.forces.as_ref().map_or(0, |f| f.work),
             time_s: self.forces.as_ref().map_or(0.0, |f| f.time_s),
         });
+        effects.push(EffectCounter {
+            name: THROAT_FRAMES.into(),
+            enabled: self.scene.output.throats,
+            work: self.throat_values,
+            time_s: 0.0,
+        });
         DryingEnd {
             frames: self.frames,
             events: sim.events(),
@@ -245,5 +268,23 @@ impl Recorder<'_> {
             effects,
             status,
         }
+    }
+}
+
+/// Where every throat is, in throat numbering (README "Numbering").
+fn throat_geometry(net: &Network) -> ThroatGeometry {
+    let n = net.throat_count;
+    let axis = |t: usize| match net.throat_axis(t) {
+        ThroatAxis::X => 0,
+        ThroatAxis::Y => 1,
+        ThroatAxis::Z | ThroatAxis::Surface => 2,
+    };
+    ThroatGeometry {
+        centre_m: (0..n).map(|t| net.face_centre_m(t)).collect(),
+        axis: (0..n).map(axis).collect(),
+        radius_m: net.throat_radius_m[..n].to_vec(),
+        surface: (0..n)
+            .map(|t| net.throat_axis(t) == ThroatAxis::Surface)
+            .collect(),
     }
 }

@@ -167,6 +167,10 @@ pub struct Output {
     pub forces: bool,
     /// Write `/pnm/stats` (the drying curve).
     pub stats: bool,
+    /// Write `/pnm/throat_geometry` once and `/pnm/throats` (every throat's
+    /// saturation) with each frame, for 3-D views; off by default because
+    /// it is the bulkiest topic (4 bytes per throat per frame).
+    pub throats: bool,
 }
 
 impl Default for Lattice {
@@ -254,6 +258,7 @@ impl Default for Output {
         Self {
             forces: true,
             stats: true,
+            throats: false,
         }
     }
 }
