@@ -151,6 +151,7 @@ fn throat_saturations_flow_from_producer_through_consumer_to_the_views() {
     assert!(out.status.success());
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let t = &info["throats"];
+    let count = produced.geometry.len();
     assert_eq!(t["throats"], produced.geometry.len());
     assert_eq!(t["saturation_frames"], produced.frames.len());
     let vtk = dir.join("vtk");
@@ -172,6 +173,26 @@ fn throat_saturations_flow_from_producer_through_consumer_to_the_views() {
         throat_files >= 2,
         "a throat piece per exported frame, got {throat_files}"
     );
+
+    // Foxglove: one cylinder per throat, liquid-coloured at frame 0 and
+    // gas-coloured in the dry state.
+    let rec = inspect::recording::Recording::open(&run).unwrap();
+    let updates =
+        inspect::scene::build_updates(&rec, &inspect::scene::SceneOptions::default()).unwrap();
+    let colours = |u: &inspect::scene::TimedUpdate| {
+        let e = u
+            .update
+            .entities
+            .iter()
+            .find(|e| e.id == "throats")
+            .unwrap();
+        e.cylinders.iter().map(|c| c.color).collect::<Vec<_>>()
+    };
+    let (first, last) = (colours(&updates[0]), colours(updates.last().unwrap()));
+    assert_eq!(first.len(), count);
+    assert_eq!(last.len(), count);
+    assert!(first.iter().all(|c| *c == first[0]) && last.iter().all(|c| *c == last[0]));
+    assert_ne!(first[0], last[0], "wet and dry throats differ in colour");
 }
 
 #[test]

@@ -1,8 +1,10 @@
 //! One pair of traits, three ways to carry messages: MCAP file, MCAP stream
-//! on a pipe, in-process channel.
+//! on a pipe, in-process channel (plus two in-memory sinks for tests and
+//! benchmarks).
 
 pub mod channel;
 pub mod mcap;
+pub mod memory;
 
 use std::io::IsTerminal;
 use std::path::Path;
@@ -11,6 +13,7 @@ use crate::{Message, ProtocolError};
 
 pub use self::channel::{ChannelSink, ChannelSource, channel};
 pub use self::mcap::{McapSink, McapSource};
+pub use self::memory::{MemorySink, NullSink};
 
 /// A sink for a command-line target: `-` = MCAP stream on stdout, anything
 /// else = MCAP file at that path. Refuses `-` when stdout is a terminal
