@@ -4,9 +4,15 @@
 //! physics, not I/O. Then the vapour solver strategies are compared: full
 //! drying at 10×10×20, the first 10 % of an immobile drying at 20×20×40.
 //!
+//! The viscous regime follows: a drying from S = 1 until dry, or until a
+//! CPU-time cap, at each size (its events/s beside the nonviscous rows),
+//! with the meniscus iterations per event and the pressure-solver work.
+//!
 //! Environment: `PNM_BENCH_SIZES="5x5x10,10x10x20,20x20x40,25x25x50"`
 //! (default) picks the lattices; `PNM_BENCH_SOLVERS=0` skips the solver
-//! comparison.
+//! comparison; `PNM_BENCH_VISCOUS_SIZES="10x10x20,20x20x40"` (default; empty
+//! skips) and `PNM_BENCH_VISCOUS_CAP_S=300` (CPU seconds per run) the
+//! viscous rows.
 
 use std::process::Command;
 use std::time::Instant;
@@ -57,10 +63,101 @@ fn cpu_time_s() -> f64 {
 }
 
 fn parse_regime(s: &str) -> RegimeKind {
-    if s == "immobile" {
-        RegimeKind::Immobile
-    } else {
-        RegimeKind::Nonviscous
+    match s {
+        "immobile" => RegimeKind::Immobile,
+        "viscous" => RegimeKind::Viscous,
+        _ => RegimeKind::Nonviscous,
+    }
+}
+
+fn parse_sizes(list: &str) -> Vec<[u32; 3]> {
+    list.split(',')
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| {
+            let v: Vec<u32> = s
+                .split('x')
+                .map(|x| x.trim().parse().expect("size"))
+                .collect();
+            [v[0], v[1], v[2]]
+        })
+        .collect()
+}
+
+/// Child: a viscous drying (water) until dry or `cap` CPU seconds; reports
+/// saturation reached, events, CPU time, rate evaluations' meniscus
+/// iterations, factorisations, CG iterations and their times, peak memory.
+fn child_viscous(args: &[String]) {
+    let p = [
+        args[0].parse().unwrap(),
+        args[1].parse().unwrap(),
+        args[2].parse().unwrap(),
+    ];
+    let cap: f64 = args[3].parse().unwrap();
+    let s = scene(p, RegimeKind::Viscous, SolverKind::Cholesky, 4096);
+    let cpu0 = cpu_time_s();
+    let t0 = Instant::now();
+    let mut sim = Simulation::new(&s).expect("scene");
+    while !sim.is_dry() && cpu_time_s() - cpu0 < cap {
+        sim.step().expect("step");
+    }
+    let cpu = cpu_time_s() - cpu0;
+    let effects = sim.regime_effects();
+    let get = |name: &str| {
+        effects
+            .iter()
+            .find(|e| e.name == name)
+            .map_or((0, 0.0), |e| (e.work, e.time_s))
+    };
+    let (iters, iter_s) = get("meniscus_iteration");
+    let (facts, fact_s) = get("liquid_pressure_factorisation");
+    let (cg, cg_s) = get("liquid_pressure_cg");
+    println!(
+        "RESULT {} {} {cpu} {iters} {facts} {cg} {iter_s} {fact_s} {cg_s} {} {} {}",
+        sim.phase.saturation(),
+        sim.events(),
+        t0.elapsed().as_secs_f64(),
+        peak_memory_kib(),
+        pnm_producer::network::throat_count(p)
+    );
+}
+
+fn viscous_rows() {
+    let sizes = parse_sizes(
+        &std::env::var("PNM_BENCH_VISCOUS_SIZES").unwrap_or_else(|_| "10x10x20,20x20x40".into()),
+    );
+    if sizes.is_empty() {
+        return;
+    }
+    let cap: f64 = std::env::var("PNM_BENCH_VISCOUS_CAP_S")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(300.0);
+    println!("\n## Viscous regime (water, Eq. 2): from S = 1 until dry or {cap} s of CPU time\n");
+    println!(
+        "| lattice | throats | reached S | events | CPU [s] | wall [s] | events/s (CPU) | meniscus iterations / evaluation | factorisations | CG iterations / solve | factorise [s] | CG [s] | peak RSS [MiB] |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for p in &sizes {
+        let r = spawn(&[
+            "--child-viscous".into(),
+            p[0].to_string(),
+            p[1].to_string(),
+            p[2].to_string(),
+            cap.to_string(),
+        ]);
+        let (sat, events, cpu, iters, facts, cg, _, fact_s, cg_s, wall, rss, throats) = (
+            r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11],
+        );
+        println!(
+            "| {}×{}×{} | {throats} | {sat:.3} | {events} | {cpu:.2} | {wall:.2} | {:.0} | {:.3} | {facts} | {:.2} | {fact_s:.2} | {cg_s:.2} | {:.1} |",
+            p[0],
+            p[1],
+            p[2],
+            events / cpu,
+            iters / (events + 1.0),
+            cg / iters.max(1.0),
+            rss / 1024.0
+        );
     }
 }
 
@@ -172,17 +269,11 @@ fn main() {
     if let Some(i) = args.iter().position(|a| a == "--child-solver") {
         return child_solver(&args[i + 1..]);
     }
-    let sizes: Vec<[u32; 3]> = std::env::var("PNM_BENCH_SIZES")
-        .unwrap_or_else(|_| DEFAULT_SIZES.into())
-        .split(',')
-        .map(|s| {
-            let v: Vec<u32> = s
-                .split('x')
-                .map(|x| x.trim().parse().expect("size"))
-                .collect();
-            [v[0], v[1], v[2]]
-        })
-        .collect();
+    if let Some(i) = args.iter().position(|a| a == "--child-viscous") {
+        return child_viscous(&args[i + 1..]);
+    }
+    let sizes =
+        parse_sizes(&std::env::var("PNM_BENCH_SIZES").unwrap_or_else(|_| DEFAULT_SIZES.into()));
 
     println!("## Full drying (Cholesky with bordering, frames to a null sink)\n");
     println!("{TABLE_HEADER}");
@@ -220,6 +311,8 @@ fn main() {
             }
         }
     }
+
+    viscous_rows();
 
     if std::env::var("PNM_BENCH_SOLVERS").as_deref() == Ok("0") {
         return;

@@ -69,6 +69,18 @@ pub fn run(
     let wall = Instant::now();
     scene.validate()?;
     let sim = Simulation::new(scene)?;
+    run_simulation(scene, sim, wall, sink, observer)
+}
+
+/// As [`run`] for a simulation already built from the validated `scene`
+/// (e.g. with [`Simulation::with_regime`]); `wall` is when the run started.
+pub fn run_simulation(
+    scene: &Scene,
+    sim: Simulation,
+    wall: Instant,
+    sink: &mut dyn MessageSink,
+    observer: &mut dyn Observer,
+) -> Result<DryingEnd, Error> {
     let scale = scene
         .forces
         .scale_n

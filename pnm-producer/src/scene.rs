@@ -92,6 +92,8 @@ pub enum RegimeKind {
     Nonviscous,
     /// No liquid flow: each meniscus throat drains by its own interface flux.
     Immobile,
+    /// Poiseuille flow in each cluster (Eq. 2), menisci stationary or moving.
+    Viscous,
 }
 
 impl RegimeKind {
@@ -99,6 +101,7 @@ impl RegimeKind {
         match self {
             RegimeKind::Nonviscous => "nonviscous",
             RegimeKind::Immobile => "immobile",
+            RegimeKind::Viscous => "viscous",
         }
     }
 }

@@ -54,10 +54,19 @@ impl Simulation {
     /// Builds network, phase, initial vapour field and regime for a
     /// validated scene: everything that can fail on input fails here.
     pub fn new(scene: &Scene) -> Result<Self, Error> {
+        Self::with_regime(scene, regime::build)
+    }
+
+    /// As [`Simulation::new`] with the regime made by `build` instead of
+    /// the one the scene names (tests inject regimes with other settings).
+    pub fn with_regime(
+        scene: &Scene,
+        build: impl FnOnce(&Scene, &Network, &Phase) -> Box<dyn Regime>,
+    ) -> Result<Self, Error> {
         let net = Network::build(scene)?;
         let phase = Phase::saturated(&net, scene.water.density_kg_m3);
         let vapour = VapourField::new(&net, scene, &phase)?;
-        let regime = regime::build(scene.liquid.regime, &net, &phase);
+        let regime = build(scene, &net, &phase);
         let remaining_kg = phase.initial_mass_kg;
         let mut sim = Self {
             net,
@@ -83,7 +92,7 @@ impl Simulation {
             stamp_epoch: 0,
         };
         sim.stamp = vec![0; sim.net.node_count];
-        sim.update_rates(true);
+        sim.update_rates(true)?;
         sim.initial_rate_kg_s = sim.rate_kg_s;
         if sim.initial_rate_kg_s.is_nan() || sim.initial_rate_kg_s <= 0.0 {
             return Err(Error::Stalled {
@@ -103,11 +112,11 @@ impl Simulation {
     /// menisci whose flux can have changed are recomputed: the ends of the
     /// throats that emptied and, after a re-solve, the menisci next to a
     /// solved node (every other meniscus neighbours only Φ* nodes).
-    fn update_rates(&mut self, first: bool) {
+    fn update_rates(&mut self, first: bool) -> Result<(), Error> {
         if self.phase.liquid_throats == 0 {
             self.rate_kg_s = 0.0;
             self.rates.clear();
-            return;
+            return Ok(());
         }
         self.ends.extend_from_slice(&self.near_solved);
         self.rate_kg_s = self.phase.refresh_fluxes(
@@ -124,6 +133,17 @@ impl Simulation {
         };
         self.regime
             .rates(&self.net, &self.phase, changed, &mut self.rates);
+        match self.regime.take_failure() {
+            None => Ok(()),
+            Some(reason) => Err(Error::Stalled {
+                event: self.events,
+                saturation: self.saturation(),
+                reason: format!(
+                    "while computing the rates after event {}: {reason}",
+                    self.events
+                ),
+            }),
+        }
     }
 
     /// Makes the vapour field exact where fluxes read it: the unknowns next
@@ -232,7 +252,7 @@ impl Simulation {
         if resolved {
             self.fill_read_rows();
         }
-        self.update_rates(false);
+        self.update_rates(false)?;
         self.period = self.periods.classify(self.normalised_rate());
         Ok(())
     }

@@ -5,21 +5,23 @@
 //! A regime turns the current meniscus fluxes into per-throat rates of liquid loss (flux shares from
 //! [`Phase::throat_flux`]). The loop advances time to the
 //! first throat that empties (or, for a negative rate, refills), applies
-//! every rate for that step and reports the topology change back. A
+//! every rate for that step and reports the topology change back. The
 //! viscous regime (Eq. 2) fits the same shape: its `rates` solves the
 //! liquid pressure field and iterates the meniscus states.
 
 mod immobile;
 mod nonviscous;
+pub mod viscous;
 
 pub use immobile::Immobile;
 pub use nonviscous::Nonviscous;
+pub use viscous::Viscous;
 
 use protocol::EffectCounter;
 
 use crate::network::Network;
 use crate::phase::{Emptied, Phase};
-use crate::scene::RegimeKind;
+use crate::scene::{RegimeKind, Scene};
 
 /// Which meniscus fluxes changed since the last [`Regime::rates`].
 #[derive(Debug, Clone, Copy)]
@@ -43,6 +45,12 @@ pub trait Regime {
         out: &mut Vec<(u32, f64)>,
     );
 
+    /// Why the last [`Regime::rates`] could not produce rates (the viscous
+    /// meniscus iteration did not converge); the event loop stops with it.
+    fn take_failure(&mut self) -> Option<String> {
+        None
+    }
+
     /// Throat `t` emptied; `phase` is already updated, `changed` holds the
     /// nodes that changed state in this emptying.
     fn on_emptied(&mut self, net: &Network, phase: &Phase, t: usize, changed: &Emptied);
@@ -58,10 +66,11 @@ pub trait Regime {
 }
 
 /// Builds the regime a scene names, on the saturated network.
-pub fn build(kind: RegimeKind, net: &Network, phase: &Phase) -> Box<dyn Regime> {
-    match kind {
+pub fn build(scene: &Scene, net: &Network, phase: &Phase) -> Box<dyn Regime> {
+    match scene.liquid.regime {
         RegimeKind::Nonviscous => Box::new(Nonviscous::new(net, phase)),
         RegimeKind::Immobile => Box::new(Immobile),
+        RegimeKind::Viscous => Box::new(Viscous::new(scene, net, phase)),
     }
 }
 

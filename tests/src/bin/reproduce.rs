@@ -47,6 +47,7 @@ fn fig6() {
     let mut curves = Vec::new();
     for (regime, scene) in [
         ("nonviscous", "fig7-nonviscous"),
+        ("water", "fig6-water-viscous"),
         ("immobile", "fig8-immobile"),
     ] {
         let stats = produce(&scene_path(scene), &[], &dir.join(format!("{regime}.mcap")));
@@ -67,15 +68,15 @@ fn fig6() {
     }
     print!("{:>10}", "S");
     for (r, ..) in &curves {
-        print!("{r:>14}");
+        print!("{r:>17}");
     }
     println!();
     for s in SATURATIONS {
         print!("{s:>10.2}");
         for (_, c, ..) in &curves {
             match at_saturation(c, s) {
-                Some(v) => print!("{v:>14.3}"),
-                None => print!("{:>14}", "–"),
+                Some(v) => print!("{v:>17.3}"),
+                None => print!("{:>17}", "–"),
             }
         }
         println!();
@@ -85,7 +86,7 @@ fn fig6() {
     }
     println!(
         "paper: nonviscous keeps a near-constant rate to S ≈ 0.75 (end of first period); \
-         immobile falls from the start (surface throats empty first)"
+         immobile falls from the start (surface throats empty first); water lies in between"
     );
     let series: Vec<Series> = curves
         .iter()
