@@ -7,7 +7,7 @@
 //! [`regime`] (how evaporation is taken out of the liquid), [`forces`]
 //! (Eq. 11), [`simulation`] (the event loop, one emptying per step),
 //! [`frames`] (what is written when), [`run`] (a recording: header, frames,
-//! end record), [`sink`] (in-memory and null sinks).
+//! end record).
 
 pub mod clusters;
 pub mod error;
@@ -19,7 +19,6 @@ pub mod regime;
 pub mod run;
 pub mod scene;
 pub mod simulation;
-pub mod sink;
 pub mod vapour;
 
 pub use error::Error;

@@ -237,7 +237,7 @@ fn saturated_air_is_no_drying_not_an_endless_run() {
     // p_v,∞ = p_v* set through the struct, bypassing load, is refused by run too.
     let mut s = Scene::default();
     s.air.far_field_vapour_pressure_pa = Some(s.water.saturation_vapour_pressure_pa);
-    let mut sink = pnm_producer::sink::MemorySink::default();
+    let mut sink = protocol::transport::MemorySink::default();
     let err = pnm_producer::run(&s, &mut sink, &mut pnm_producer::Silent).unwrap_err();
     assert!(err.to_string().contains("no drying"), "{err}");
     assert!(

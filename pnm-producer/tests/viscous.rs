@@ -8,7 +8,7 @@ use common::{record, scene};
 use pnm_producer::phase::NodeState;
 use pnm_producer::regime::{Regime, Viscous};
 use pnm_producer::scene::{RegimeKind, Scene};
-use pnm_producer::sink::MemorySink;
+use protocol::transport::MemorySink;
 use pnm_producer::{Error, Silent, Simulation};
 use protocol::{DryingStats, Message};
 

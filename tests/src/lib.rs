@@ -5,6 +5,5 @@
 
 pub mod bins;
 pub mod paper;
-pub mod plots;
 pub mod recording;
 pub mod synthetic;

@@ -3,7 +3,7 @@
 //! refusal. Mechanics cases replay hand-made frames; drying cases run the
 //! producer library.
 
-use pnm_producer::sink::MemorySink;
+use protocol::transport::MemorySink;
 use protocol::{DryingEnd, EquilibriumReport, Message, RunSummary};
 use tests::bins::workspace_root;
 use tests::synthetic::{frame, header, index, inward_surface_forces};

@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use pnm_producer::scene::{FramePolicyKind, RegimeKind};
-use pnm_producer::sink::MemorySink;
+use protocol::transport::MemorySink;
 use pnm_producer::{Scene, Silent};
 use protocol::{DryingEnd, DryingStats, ForceFrame, ForceUpdate, Message, RecordingHeader};
 

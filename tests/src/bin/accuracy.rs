@@ -9,9 +9,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Instant;
 
+use inspect::plot::{Axis, Chart, Series, SeriesStyle, draw_chart, palette};
 use protocol::{CrackKind, Message};
 use tests::paper::{case_dir, consume, material_path, produce, scene_path};
-use tests::plots::{Series, line_chart};
 use tests::recording::read_all;
 
 /// One point of the sweep: drying-side and mechanics-side overrides.
@@ -276,21 +276,29 @@ fn main() {
     for ((s, _), p) in results.iter().zip(points) {
         by_knob.entry(s.knob).or_default().push(p);
     }
+    // A line through each knob's settings, and markers so that one-setting
+    // knobs show too.
     let series: Vec<Series> = by_knob
         .into_iter()
-        .map(|(k, mut v)| {
+        .enumerate()
+        .flat_map(|(i, (k, mut v))| {
             v.sort_by(|a, b| a.0.total_cmp(&b.0));
-            Series::new(k, v)
+            [
+                Series::line("", v.clone(), palette(i)),
+                Series::new(k, v, palette(i), SeriesStyle::Markers),
+            ]
         })
         .collect();
     let png = dir.join("accuracy.png");
-    line_chart(
+    draw_chart(
         &png,
-        "What accuracy costs in time",
-        "log10 of wall time [s]",
-        "crack-set error vs reference [-]",
+        &Chart::new(
+            "What accuracy costs in time",
+            Axis::new("log10 of wall time [s]"),
+            Axis::new("crack-set error vs reference [-]"),
+        ),
         &series,
-        false,
-    );
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     println!("plot: {}", png.display());
 }

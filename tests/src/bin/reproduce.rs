@@ -7,11 +7,11 @@
 
 use std::process::ExitCode;
 
+use inspect::plot::{Axis, Chart, Scale, Series, SeriesStyle, draw_chart, palette};
 use protocol::{DryingPeriod, Message, RunSummary};
 use tests::paper::{
     at_saturation, case_dir, consume, material_path, mean_std, produce, scene_path,
 };
-use tests::plots::{Series, line_chart};
 use tests::recording::{bond_breaks, read_all};
 
 /// Saturation at which the paper's first drying period ends (Table 2 text).
@@ -90,17 +90,20 @@ fn fig6() {
     );
     let series: Vec<Series> = curves
         .iter()
-        .map(|(r, c, ..)| Series::new(r, c.clone()))
+        .enumerate()
+        .map(|(i, (r, c, ..))| Series::line(*r, c.clone(), palette(i)))
         .collect();
     let png = dir.join("fig6.png");
-    line_chart(
+    draw_chart(
         &png,
-        "Normalised drying rate (Fig. 6)",
-        "network saturation S [-]",
-        "drying rate / initial rate [-]",
+        &Chart::new(
+            "Normalised drying rate (Fig. 6)",
+            Axis::new("network saturation S [-]").scale(Scale::Reversed),
+            Axis::new("drying rate / initial rate [-]"),
+        ),
         &series,
-        true,
-    );
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     println!("plot: {}", png.display());
 }
 
@@ -191,26 +194,31 @@ fn table2() {
     counts_line("all kinds at S ≥ 0.75", col(0), [65, 37, 15, 10]);
     counts_line("all kinds at S < 0.75", col(1), [452, 287, 66, 29]);
     let series = vec![
-        Series::new(
+        Series::line(
             "ours",
             runs.iter()
                 .map(|r| (swept_value(r), (r.cracks_normal + r.cracks_shear) as f64))
                 .collect(),
+            palette(0),
         ),
         Series::new(
             "paper",
             vec![(4e3, 517.0), (8e3, 324.0), (1.6e4, 81.0), (2e4, 39.0)],
+            palette(1),
+            SeriesStyle::Dashed,
         ),
     ];
     let png = dir.join("table2.png");
-    line_chart(
+    draw_chart(
         &png,
-        "Cracks vs bond strength (Table 2)",
-        "bond strength [N/m²]",
-        "cracks at the end of drying",
+        &Chart::new(
+            "Cracks vs bond strength (Table 2)",
+            Axis::new("bond strength [N/m²]"),
+            Axis::new("cracks at the end of drying"),
+        ),
         &series,
-        false,
-    );
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     println!("plot: {}", png.display());
 }
 
@@ -259,12 +267,14 @@ fn table3() {
         }
         rows.push([mean_std(&normal), mean_std(&shear), mean_std(&total)]);
         for (kind, v) in [("normal", &normal), ("shear", &shear)] {
-            series.push(Series::new(
-                &format!("{regime} {kind}"),
+            let colour = palette(series.len());
+            series.push(Series::line(
+                format!("{regime} {kind}"),
                 v.iter()
                     .enumerate()
                     .map(|(i, c)| ((i + 1) as f64, *c))
                     .collect(),
+                colour,
             ));
         }
     }
@@ -286,14 +296,16 @@ fn table3() {
         println!();
     }
     let png = dir.join("table3.png");
-    line_chart(
+    draw_chart(
         &png,
-        "Cracks per seed, 10×10×20 (Table 3)",
-        "network seed",
-        "cracks at the end of drying",
+        &Chart::new(
+            "Cracks per seed, 10×10×20 (Table 3)",
+            Axis::new("network seed"),
+            Axis::new("cracks at the end of drying"),
+        ),
         &series,
-        false,
-    );
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     println!("plot: {}", png.display());
 }
 
@@ -368,13 +380,15 @@ fn fig14() {
         s.cracks_normal + s.cracks_shear
     );
     let png = dir.join("fig14.png");
-    line_chart(
+    draw_chart(
         &png,
-        "Soft gel: volume change (Fig. 14)",
-        "drying time [s]",
-        "ΔV / V0 [-]",
-        &[Series::new("ΔV/V0", curve)],
-        false,
-    );
+        &Chart::new(
+            "Soft gel: volume change (Fig. 14)",
+            Axis::new("drying time [s]"),
+            Axis::new("ΔV / V0 [-]"),
+        ),
+        &[Series::line("ΔV/V0", curve, palette(0))],
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     println!("plot: {}", png.display());
 }
