@@ -1,10 +1,13 @@
-//! Static-engine benchmark (not a test): frames per second over a synthetic
-//! drying at 10×10×20 (and larger lattices if asked), the cost of one
-//! factorisation against one triangular solve (the refactorise-vs-low-rank
-//! decision), and the cost of a full 10×10×20 coupled run of ≈ 4 300 frames.
+//! Static-engine benchmark (not a test): frames per second, factorisations,
+//! PCG iterations and active-set iterations per frame, over a synthetic
+//! drying (frictionless contacts: see the README on friction) and,
+//! optionally, over producer recordings.
 //!
-//! `cargo bench -p dem-consumer --bench static` (add `-- --quick` for a short
-//! run; `-- --dims 20x20x40` (or 40x40x80) to add a lattice).
+//! `cargo bench -p dem-consumer --bench static` (add `-- --quick` for a
+//! short run; `-- --dims 20x20x40` to add a lattice; `-- --recording
+//! PATH.mcap` to replay a recording, repeatable; `-- --set key=value` to
+//! override a material key for the recordings, e.g. `contact.friction=0`;
+//! `-- --frames N` to replay only a recording's first N frames).
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -15,79 +18,111 @@ use common::*;
 use dem_consumer::relax::Relaxation;
 use dem_consumer::static_relax::{StaticRelaxation, StaticSettings};
 use dem_consumer::{Dem, Lattice};
-use protocol::{ForceUpdate, Message};
+use protocol::{Message, MessageSource};
 
-/// Capillary force scale [N], as in the kernel benchmark: ~10× the Table 1
-/// bond strength σ̄_c A, so bonds break during the drying.
+/// Capillary force scale [N] of the synthetic drying, as in the kernel
+/// benchmark: ~10× the Table 1 bond strength σ̄_c A, so bonds break.
 const FORCE_SCALE_N: f64 = 1e-8;
 
-struct Result {
+struct Run {
+    label: String,
+    dims: [usize; 3],
     frames: u64,
     wall_s: f64,
     breaks: u64,
-    steps: u64,
-    factorisations: u64,
-    solves: u64,
-    factor_s: f64,
-    solve_s: f64,
     unconverged: u64,
+    engine: StaticRelaxation,
 }
 
-fn drying(dims: [usize; 3], frames: u64, friction: &str) -> Result {
-    let m = source(ALUMINA, &["relaxation.engine=static", friction])
-        .resolve(R, FORCE_SCALE_N)
-        .unwrap();
-    let mut dem = Dem::new(Lattice::new(dims, R).unwrap(), m, 1).unwrap();
+fn relax_all(label: String, dims: [usize; 3], mut dem: Dem, msgs: &[Message]) -> Run {
     let mut engine = StaticRelaxation::new(StaticSettings::default());
-    let msgs = synthetic_drying(dims, FORCE_SCALE_N, frames);
-    let mut breaks = 0;
-    let mut steps = 0;
-    let mut unconverged = 0;
+    let (mut frames, mut breaks, mut unconverged) = (0, 0, 0);
     let t = Instant::now();
-    for msg in &msgs {
+    for msg in msgs {
         let Message::Forces(f) = msg else { continue };
-        let ForceUpdate::Keyframe { force_n } = &f.forces else {
-            continue;
-        };
-        dem.particles.external_force_n.copy_from_slice(force_n);
+        dem_consumer::frame::apply(f, &mut dem.particles.external_force_n).unwrap();
         dem.external_forces_changed();
         let out = engine.relax(&mut dem, &mut |_, _, _| breaks += 1);
-        steps += out.steps;
+        frames += 1;
         unconverged += (!out.converged) as u64;
     }
-    let wall_s = t.elapsed().as_secs_f64();
-    let c = engine.counters();
-    Result {
+    Run {
+        label,
+        dims,
         frames,
-        wall_s,
+        wall_s: t.elapsed().as_secs_f64(),
         breaks,
-        steps,
-        factorisations: c.factorisations,
-        solves: c.solves,
-        factor_s: c.factor_time_s,
-        solve_s: c.solve_time_s,
         unconverged,
+        engine,
     }
 }
 
-fn row(dims: [usize; 3], r: &Result) {
-    let per_factor = r.factor_s / r.factorisations.max(1) as f64;
-    let per_solve = r.solve_s / r.solves.max(1) as f64;
+fn synthetic(dims: [usize; 3], frames: u64) -> Run {
+    let m = source(ALUMINA, &["relaxation.engine=static", "contact.friction=0"])
+        .resolve(R, FORCE_SCALE_N)
+        .unwrap();
+    let dem = Dem::new(Lattice::new(dims, R).unwrap(), m, 1).unwrap();
+    let msgs = synthetic_drying(dims, FORCE_SCALE_N, frames);
+    relax_all("synthetic, μ = 0".into(), dims, dem, &msgs)
+}
+
+fn recording(path: &str, sets: &[String], max_frames: usize) -> Run {
+    let mut src = protocol::transport::mcap::McapSource::open_file(std::path::Path::new(path))
+        .unwrap_or_else(|e| panic!("{path}: {e}"));
+    let mut msgs = Vec::new();
+    let mut frames = 0;
+    while let Some(m) = src.next_message() {
+        let m = m.unwrap();
+        if matches!(m, Message::Forces(_)) {
+            if frames == max_frames {
+                break;
+            }
+            frames += 1;
+        }
+        msgs.push(m);
+    }
+    let Some(Message::Header(h)) = msgs.first() else {
+        panic!("{path}: no header")
+    };
+    let mut overrides = vec!["relaxation.engine=static"];
+    overrides.extend(sets.iter().map(String::as_str));
+    let m = source(ALUMINA, &overrides)
+        .resolve(h.particle_radius_m, h.force_scale_n)
+        .unwrap();
+    let dims = h.lattice.map(|v| v as usize);
+    let dem = Dem::new(dem_consumer::frame::lattice_from_header(h).unwrap(), m, 1).unwrap();
+    let name = std::path::Path::new(path)
+        .file_name()
+        .map_or(path.into(), |n| n.to_string_lossy().into_owned());
+    let label = if sets.is_empty() {
+        name
+    } else {
+        format!("{name} {}", sets.join(" "))
+    };
+    relax_all(label, dims, dem, &msgs)
+}
+
+fn row(r: &Run) {
+    let c = r.engine.counters();
+    let f = r.frames.max(1) as f64;
     println!(
-        "| {}×{}×{} | {} | {:.3} | {:.1} | {} | {} | {} | {} | {:.1} ms | {:.2} ms | {} |",
-        dims[0],
-        dims[1],
-        dims[2],
+        "| {}×{}×{} | {} | {} | {:.2} | {:.2} | {} | {} | {:.1} | {:.1} | {:.0} ms | {:.2} ms | {} | {} | {:.1e} |",
+        r.dims[0],
+        r.dims[1],
+        r.dims[2],
+        r.label,
         r.frames,
         r.wall_s,
         r.frames as f64 / r.wall_s,
         r.breaks,
-        r.steps,
-        r.factorisations,
-        r.solves,
-        per_factor * 1e3,
-        per_solve * 1e3,
+        c.factorisations,
+        c.pcg_iterations as f64 / f,
+        c.active_set_iterations as f64 / f,
+        c.factor_time_s / c.factorisations.max(1) as f64 * 1e3,
+        c.solve_time_s / c.solves.max(1) as f64 * 1e3,
         r.unconverged,
+        c.frozen_contacts,
+        r.engine.factor_entries() as f64,
     );
 }
 
@@ -95,36 +130,36 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
     let mut extra: Vec<[usize; 3]> = Vec::new();
+    let mut recordings: Vec<String> = Vec::new();
+    let mut sets: Vec<String> = Vec::new();
+    let mut max_frames = usize::MAX;
     for w in args.windows(2) {
-        if w[0] == "--dims" {
-            let v: Vec<usize> = w[1].split('x').filter_map(|s| s.parse().ok()).collect();
-            if v.len() == 3 {
-                extra.push([v[0], v[1], v[2]]);
+        match w[0].as_str() {
+            "--dims" => {
+                let v: Vec<usize> = w[1].split('x').filter_map(|s| s.parse().ok()).collect();
+                if v.len() == 3 {
+                    extra.push([v[0], v[1], v[2]]);
+                }
             }
+            "--recording" => recordings.push(w[1].clone()),
+            "--set" => sets.push(w[1].clone()),
+            "--frames" => max_frames = w[1].parse().unwrap_or(usize::MAX),
+            _ => {}
         }
     }
-    // Table 1's friction makes the active set chatter (README), so the
-    // frame-rate rows use frictionless contacts; one short friction row shows the cost.
-    let mu0 = "contact.friction=0";
     println!(
-        "Static engine, Table 1 (parallel bonds, rotation; friction 0 unless marked), synthetic drying, force scale {FORCE_SCALE_N:e} N, 1 thread"
+        "Static engine, Table 1 material (parallel bonds, rotation), 1 thread; synthetic drying at force scale {FORCE_SCALE_N:e} N"
     );
     println!(
-        "| lattice | frames | wall s | frames/s | breaks | iterations | factorisations | solves | per factorisation | per solve | unconverged frames |"
+        "| lattice | input | frames | wall s | frames/s | breaks | factorisations | PCG its/frame | active-set its/frame | per factorisation | per solve | unconverged frames | frozen contacts | entries of L |"
     );
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
-    let short = if quick { 50 } else { 200 };
-    row([10, 10, 20], &drying([10, 10, 20], short, mu0));
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    row(&synthetic([5, 5, 10], if quick { 50 } else { 200 }));
+    row(&synthetic([10, 10, 20], if quick { 20 } else { 100 }));
     for d in extra {
-        row(d, &drying(d, if quick { 5 } else { 20 }, mu0));
+        row(&synthetic(d, if quick { 3 } else { 10 }));
     }
-    if !quick {
-        // The full coupled drying: ≈ 4 300 frames (the producer's count at 10×10×20).
-        row([10, 10, 20], &drying([10, 10, 20], 4300, mu0));
-        println!("with friction 0.5:");
-        row(
-            [10, 10, 20],
-            &drying([10, 10, 20], 3, "contact.friction=0.5"),
-        );
+    for r in &recordings {
+        row(&recording(r, &sets, max_frames));
     }
 }

@@ -146,6 +146,18 @@ impl Engine {
     }
 }
 
+impl Engine {
+    /// Engine-specific counters for the run summary (the static engine's
+    /// linear algebra; none for the dynamic engine, whose work is in
+    /// [`crate::effects`]).
+    pub fn effect_counters(&self) -> Vec<protocol::EffectCounter> {
+        match self {
+            Engine::Dynamic(_) => Vec::new(),
+            Engine::Static(e) => e.effect_counters(),
+        }
+    }
+}
+
 impl Relaxation for Engine {
     fn name(&self) -> &'static str {
         match self {

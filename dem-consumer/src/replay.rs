@@ -326,7 +326,11 @@ fn summary(run: Option<&Running>, src: &MaterialSource, status: &str, t0: Instan
                 time_step_s: r.dem.time_step_s(),
                 mass_scaling: r.dem.material.mass_scaling,
                 wall_time_s: t0.elapsed().as_secs_f64(),
-                effects: r.dem.effects.to_protocol(),
+                effects: {
+                    let mut e = r.dem.effects.to_protocol();
+                    e.extend(r.engine.effect_counters());
+                    e
+                },
                 status: status.to_string(),
             }
         }

@@ -49,21 +49,34 @@
 //! and no offset moves by more than 10⁻¹² of the largest applied force. Bond breakage by sequential
 //! break-and-resolve: after the active set has converged, the intact bond
 //! with the largest stress-to-strength ratio at or above 1 breaks (ties: the
-//! lower bond id), the stiffness is refactorised, the active set re-solved,
+//! lower bond id), the state is re-solved (PCG, below), the active set re-solved,
 //! and so on until no bond is over its strength. `step_in_frame` of a break
 //! is its order in the frame (0, 1, …). Stresses and crack kinds use the
 //! same functions as the dynamic engine ([`ParallelBond::check`],
 //! [`ContactBond::crack`]).
 //!
-//! **Factorisation reuse.** The sparsity pattern (every lattice pair, 6×6
-//! blocks) is fixed, so the symbolic analysis is done once. The numeric
-//! factorisation is kept as long as the stiffness state (bonds, contact
-//! states, held DOFs) is unchanged: a frame whose active set does not move
-//! costs one residual evaluation and one or two triangular solves.
-//! Refactorising was chosen over low-rank (Woodbury) updates: a bond break
-//! changes `K` by rank 6 (12 DOFs), which costs 12 solves plus a dense
-//! capacitance system per break, and the benchmark shows one
-//! refactorisation costs about as much as those solves at 10×10×20.
+//! **Linear solves** ([`pcg`], [`factor`]). The sparsity pattern (every
+//! lattice pair, 6×6 blocks) is fixed: one symbolic analysis (AMD). One
+//! numeric factorisation `K0` of a reference stiffness (the first frame's:
+//! all bonds intact, all contacts closed) is kept; each solve is PCG on the
+//! current grounded stiffness `K + ε k_max I` (matrix-free) with `K0⁻¹` as
+//! preconditioner, from the current state, restarted from the true residual
+//! of the force laws until `‖r‖ ≤ 10⁻¹⁴ ‖F‖` (or the round-off floor):
+//! the answer is as exact as the old refactorise-every-change solve (the
+//! tests hold at the same tolerances). `K − K0` = opened/closed/slipping
+//! contacts and broken bonds is low rank, so PCG takes about rank + 1
+//! iterations (a Woodbury update without the capacitance matrix).
+//! `K0 := K` when one solve needs more than `refactor_after` (30)
+//! iterations, or when the iterations since the last factorisation exceed
+//! `factor_cost_iterations` (20, ≈ factorisation / solve time at
+//! 10×10×20): a fixed count, not a clock, so output does not depend on
+//! timing. The active set flips every violation at once (semi-smooth
+//! Newton); a flip back to a contact state already seen since the last
+//! break is chatter: from then on only the violations within a factor 2 of
+//! the largest flip, then only the largest; a contact that flipped
+//! [`MAX_FLIPS`] times keeps its state (hysteresis) and is counted in
+//! `frozen_contacts`, and its frame is reported unconverged. The cap
+//! (`max_active_set_iterations`) ends any remaining loop with a report.
 //!
 //! **Reports.** `steps` = number of linear solves rounds (active-set and
 //! break iterations), `unbalanced_ratio` = `‖K u − F‖/‖F‖` (net generalised
@@ -73,10 +86,10 @@
 // blocks) at once; iterator chains would hide which DOF is which.
 #![allow(clippy::needless_range_loop)]
 
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{MatMut, Side};
+mod factor;
+mod pcg;
+
+use factor::Factor;
 
 use crate::contact_bond::ContactBond;
 use crate::dem::Dem;
@@ -98,13 +111,17 @@ pub const DEFAULT_GROUNDING: f64 = 1e-10;
 /// relative residual is below this.
 pub const RESIDUAL_TOLERANCE: f64 = 1e-9;
 
-/// Refinement stops once the (rigid-mode-free) residual is below this
-/// fraction of the applied load.
-const REFINE_TOLERANCE: f64 = 1e-14;
-const MAX_REFINE: usize = 4;
+/// PCG stops once the (rigid-mode-free) residual is below this fraction
+/// of the applied load.
+const SOLVE_TOLERANCE: f64 = 1e-14;
+/// Restarts of PCG from the true residual before a solve gives up.
+const MAX_RESTARTS: usize = 6;
 
-/// Active-set damping: see [`Solver::update_active_set`].
+/// Active-set damping after a cycle: see [`Solver::update_active_set`].
 const FLIP_FRACTION: f64 = 0.5;
+/// A contact flips at most this often between two breaks; then it keeps
+/// its state (see [`Solver::update_active_set`]).
+const MAX_FLIPS: u8 = 16;
 
 /// Settings of the static engine.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -113,6 +130,14 @@ pub struct StaticSettings {
     pub grounding: f64,
     /// Cap on active-set iterations between two breaks.
     pub max_active_set_iterations: u64,
+    /// Refactorise `K0 := K` when one solve needs more PCG iterations
+    /// than this (see [`pcg`]).
+    pub refactor_after: u64,
+    /// Cost of one factorisation in PCG iterations: `K0 := K` once the
+    /// PCG iterations spent since the last factorisation exceed it (the
+    /// amortisation rule; a fixed count, not a clock, so that results do
+    /// not depend on timing). Measured ≈ 20 at 10×10×20.
+    pub factor_cost_iterations: u64,
 }
 
 impl Default for StaticSettings {
@@ -120,6 +145,8 @@ impl Default for StaticSettings {
         Self {
             grounding: DEFAULT_GROUNDING,
             max_active_set_iterations: 200,
+            refactor_after: 30,
+            factor_cost_iterations: 20,
         }
     }
 }
@@ -128,8 +155,22 @@ impl Default for StaticSettings {
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StaticCounters {
     pub factorisations: u64,
+    /// Preconditioner applications (triangular solve pairs).
     pub solves: u64,
+    /// PCG iterations (operator applications).
+    pub pcg_iterations: u64,
     pub active_set_iterations: u64,
+    /// Active-set iterations that returned to an earlier contact state
+    /// (chatter): from then on the frame flips only the largest violations.
+    pub active_set_cycles: u64,
+    /// Frames whose active set hit the iteration cap (reported unconverged).
+    pub active_set_capped: u64,
+    /// Contacts left violating their law (open in compression, closed in
+    /// tension, stick outside / slip inside the cone) because the chatter
+    /// guard froze them; such a frame is reported unconverged.
+    pub frozen_contacts: u64,
+    pub frames: u64,
+    pub breaks: u64,
     /// Time spent in numeric factorisations [s].
     pub factor_time_s: f64,
     /// Time spent in triangular solves [s].
@@ -166,6 +207,38 @@ impl StaticRelaxation {
         self.state
             .as_ref()
             .map_or_else(Default::default, |s| s.counters)
+    }
+
+    /// The counters as run-summary effects (work = count; time where one
+    /// is measured): factorisations, preconditioner solves, PCG iterations,
+    /// active-set iterations, chatter cycles detected, frames whose active
+    /// set hit the cap, bonds broken.
+    pub fn effect_counters(&self) -> Vec<protocol::EffectCounter> {
+        let c = self.counters();
+        let e = |name: &str, work: u64, time_s: f64| protocol::EffectCounter {
+            name: name.into(),
+            enabled: true,
+            work,
+            time_s,
+        };
+        vec![
+            e("static_factorisations", c.factorisations, c.factor_time_s),
+            e("static_solves", c.solves, c.solve_time_s),
+            e("static_pcg_iterations", c.pcg_iterations, 0.0),
+            e("static_active_set_iterations", c.active_set_iterations, 0.0),
+            e("static_active_set_cycles", c.active_set_cycles, 0.0),
+            e("static_active_set_capped", c.active_set_capped, 0.0),
+            e("static_frozen_contacts", c.frozen_contacts, 0.0),
+            e("static_breaks", c.breaks, 0.0),
+        ]
+    }
+
+    /// Stored entries of the Cholesky factor (0 before the first frame).
+    pub fn factor_entries(&self) -> usize {
+        self.state
+            .as_ref()
+            .and_then(|s| s.factor.as_ref())
+            .map_or(0, Factor::len)
     }
 
     /// Rotation of every particle [rad] (the dynamic state has none).
@@ -208,6 +281,8 @@ struct PairDir {
     s_iter: Vec<V3>,
     /// Shear force of a slipping contact on the upper particle [N].
     slip_force: Vec<V3>,
+    /// State flips since the last break (chatter guard).
+    flips: Vec<u8>,
 }
 
 /// Forces of one pair from the linearised laws.
@@ -252,10 +327,17 @@ struct Solver {
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
     values: Vec<f64>,
-    symbolic: SymbolicLlt<usize>,
-    llt: Option<Llt<usize, f64>>,
-    /// Stiffness state the factorisation was made for.
+    /// Cholesky factor of the reference stiffness `K0` (the preconditioner).
+    factor: Option<Factor>,
+    /// Stiffness state `K0` was made for.
     factored: Vec<u8>,
+    /// Stiffness state of the current iterate ([`Self::signature`]).
+    codes: Vec<u8>,
+    clusters_stale: bool,
+    pcg: pcg::Work,
+    /// PCG correction and operator scratch.
+    x: Vec<f64>,
+    w: Vec<f64>,
     basis: [[M12; 4]; 3],
     theta: Vec<V3>,
     pairs: [PairDir; 3],
@@ -266,6 +348,15 @@ struct Solver {
     r: Vec<f64>,
     counters: StaticCounters,
     grounding: f64,
+    refactor_after: u64,
+    factor_cost: u64,
+    /// Violations left at contacts frozen by the chatter guard after the
+    /// last active-set update.
+    frozen_violations: usize,
+    /// `k_max` of the grounding spring (set at the first assembly).
+    ground_k: f64,
+    /// PCG iterations since the last factorisation.
+    since_factor: u64,
 }
 
 /// `Bᵀ D B` as a fresh matrix (see [`timestep::btdb`]).
@@ -317,7 +408,7 @@ fn mat_vec(m: &[[f64; 3]; 3], v: V3) -> V3 {
 }
 
 impl Solver {
-    fn new(dem: &Dem, grounding: f64) -> Result<Self, String> {
+    fn new(dem: &Dem, settings: &StaticSettings) -> Result<Self, String> {
         let l = &dem.lattice;
         let n = l.particle_count;
         let ndof = 6 * n;
@@ -343,9 +434,7 @@ impl Solver {
                 col_ptr.push(row_idx.len());
             }
         }
-        let sym = SymbolicSparseColMatRef::new_checked(ndof, ndof, &col_ptr, None, &row_idx);
-        let symbolic = SymbolicLlt::try_new(sym, Side::Lower)
-            .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
+        let factor = Factor::analyse(&col_ptr, &row_idx)?;
         let p = &dem.params;
         let pair_dir = || PairDir {
             // Touching at the reference state: the active set opens those in tension.
@@ -354,6 +443,7 @@ impl Solver {
             s0: vec![[0.0; 3]; n],
             s_iter: vec![[0.0; 3]; n],
             slip_force: vec![[0.0; 3]; n],
+            flips: vec![0; n],
         };
         Ok(Self {
             dims: l.dims,
@@ -376,9 +466,13 @@ impl Solver {
             values: vec![0.0; row_idx.len()],
             col_ptr,
             row_idx,
-            symbolic,
-            llt: None,
+            factor: Some(factor),
             factored: Vec::new(),
+            codes: Vec::new(),
+            clusters_stale: true,
+            pcg: pcg::Work::default(),
+            x: vec![0.0; ndof],
+            w: vec![0.0; ndof],
             basis: [basis(0), basis(1), basis(2)],
             theta: vec![[0.0; 3]; n],
             pairs: [pair_dir(), pair_dir(), pair_dir()],
@@ -387,7 +481,12 @@ impl Solver {
             clusters: Vec::new(),
             r: vec![0.0; ndof],
             counters: StaticCounters::default(),
-            grounding,
+            grounding: settings.grounding,
+            refactor_after: settings.refactor_after,
+            factor_cost: settings.factor_cost_iterations,
+            since_factor: 0,
+            ground_k: 0.0,
+            frozen_violations: 0,
         })
     }
 
@@ -507,6 +606,13 @@ impl Solver {
         if !(kmax > 0.0 && kmax.is_finite()) {
             kmax = 1.0;
         }
+        // The grounding spring is fixed at the first assembly (the
+        // reference state, the stiffest), so that K0 and the PCG operator
+        // carry the same one whatever was refactorised since.
+        if self.ground_k == 0.0 {
+            self.ground_k = kmax;
+        }
+        let kmax = self.ground_k;
         for col in 0..6 * self.n {
             let at = self.col_ptr[col];
             if self.held(col) {
@@ -542,29 +648,133 @@ impl Solver {
         (a, b, twist, bend)
     }
 
-    /// Refactorise if the stiffness state changed; rebuild the clusters.
-    fn ensure_factor(&mut self, dem: &Dem) -> Result<(), String> {
+    /// Refresh the stiffness codes of the current state (and its clusters
+    /// when they changed); factorise `K0` if there is none yet or the held
+    /// DOFs changed.
+    fn prepare(&mut self, dem: &Dem) -> Result<(), String> {
         let sig = self.signature(dem);
-        if self.llt.is_some() && sig == self.factored {
-            return Ok(());
+        if sig != self.codes || self.clusters_stale {
+            self.codes = sig;
+            self.build_clusters(dem);
+            self.clusters_stale = false;
         }
+        let held_changed = self.factored.len() != self.codes.len()
+            || self.factored[3 * self.n..] != self.codes[3 * self.n..];
+        let ready = self.factor.as_ref().is_some_and(Factor::is_ready);
+        if !ready || held_changed {
+            self.refactor(dem)?;
+        }
+        Ok(())
+    }
+
+    /// `K0 := K` of the current state (codes refreshed by [`Self::prepare`]).
+    fn refactor(&mut self, dem: &Dem) -> Result<(), String> {
         self.assemble(dem);
-        let ndof = 6 * self.n;
         let t = std::time::Instant::now();
-        let sym =
-            SymbolicSparseColMatRef::new_checked(ndof, ndof, &self.col_ptr, None, &self.row_idx);
-        let llt = Llt::try_new_with_symbolic(
-            self.symbolic.clone(),
-            SparseColMatRef::new(sym, &self.values),
-            Side::Lower,
-        )
-        .map_err(|e| format!("Cholesky factorisation failed: {e:?}"))?;
+        let factor = self
+            .factor
+            .as_mut()
+            .ok_or_else(|| "no factor".to_string())?;
+        let res = factor.factorise(&self.col_ptr, &self.row_idx, &self.values);
         self.counters.factor_time_s += t.elapsed().as_secs_f64();
         self.counters.factorisations += 1;
-        self.llt = Some(llt);
-        self.factored = sig;
-        self.build_clusters(dem);
+        res?;
+        self.factored = self.codes.clone();
+        self.since_factor = 0;
         Ok(())
+    }
+
+    /// `out = K x` for the current stiffness state (the linear part of
+    /// [`Self::net_forces`]: `K x = −Σ pair forces(x)` with offsets, slip
+    /// loads and external forces left out), in `q` units; held DOFs 0.
+    fn apply_k(&self, x: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        let n = self.n;
+        let strides = self.lattice_strides();
+        let inv_r = 1.0 / self.radius;
+        let v3 = |v: &[f64], i: usize| [v[i], v[i + 1], v[i + 2]];
+        for d in 0..3 {
+            let e = AXES[d];
+            let stride = strides[d];
+            for p in 0..n {
+                let code = self.codes[d * n + p];
+                if code == 0 {
+                    continue;
+                }
+                let (a, b, twist, bend) = self.coefficients(code);
+                let q = p + stride;
+                let (up, rp) = (v3(x, 6 * p), v3(x, 6 * p + 3));
+                let (uq, rq) = (v3(x, 6 * q), v3(x, 6 * q + 3));
+                let delta = add(sub(uq, up), cross(e, add(rp, rq)));
+                let mut ds = delta;
+                ds[d] = 0.0;
+                let shear = scale(ds, -b);
+                let mut f = shear;
+                f[d] -= a * delta[d];
+                let phi = scale(sub(rq, rp), inv_r);
+                let mut ps = phi;
+                ps[d] = 0.0;
+                // M̄ / R of the bond (the kernel's sign: −k φ).
+                let mut m = scale(ps, -bend * inv_r);
+                m[d] -= twist * phi[d] * inv_r;
+                let t = cross(shear, e);
+                let (ml, mu) = (sub(t, m), add(t, m));
+                for k in 0..3 {
+                    out[6 * q + k] -= f[k];
+                    out[6 * p + k] += f[k];
+                    out[6 * q + 3 + k] -= mu[k];
+                    out[6 * p + 3 + k] -= ml[k];
+                }
+            }
+        }
+        // The grounded operator K + ε k_max I (SPD even with mechanisms);
+        // the restarts of [`Self::solve_round`] against the true residual
+        // remove the grounding's effect, as refinement would.
+        let g = self.grounding * self.ground_k;
+        for (dof, v) in out.iter_mut().enumerate() {
+            if self.held(dof) {
+                *v = 0.0;
+            } else {
+                *v += g * x[dof];
+            }
+        }
+    }
+
+    /// Net generalised force with the rigid-body part of every cluster and
+    /// the held DOFs removed; returns its norm.
+    fn true_residual(&self, dem: &Dem, r: &mut [f64]) -> f64 {
+        self.net_forces(dem, r);
+        self.project(dem, r, None, true);
+        for (dof, v) in r.iter_mut().enumerate() {
+            if self.held(dof) {
+                *v = 0.0;
+            }
+        }
+        r.iter().map(|v| v * v).sum::<f64>().sqrt()
+    }
+
+    /// Add the correction `x` (q units) to the state, then remove the
+    /// rigid-body part of the displacement.
+    fn apply_correction(&mut self, dem: &mut Dem, x: &[f64]) {
+        let n = self.n;
+        let mut disp = std::mem::take(&mut self.w);
+        for p in 0..n {
+            for k in 0..3 {
+                disp[6 * p + k] = dem.particles.displacement_m[p][k] + x[6 * p + k];
+            }
+            let t = scale(
+                [x[6 * p + 3], x[6 * p + 4], x[6 * p + 5]],
+                1.0 / self.radius,
+            );
+            self.theta[p] = add(self.theta[p], t);
+        }
+        let mut theta = std::mem::take(&mut self.theta);
+        self.project(dem, &mut disp, Some(&mut theta), false);
+        self.theta = theta;
+        for p in 0..n {
+            dem.particles.displacement_m[p] = [disp[6 * p], disp[6 * p + 1], disp[6 * p + 2]];
+        }
+        self.w = disp;
     }
 
     /// Clusters of particles joined by any translational stiffness, with
@@ -803,11 +1013,14 @@ impl Solver {
         }
     }
 
-    /// Solve the current stiffness state to equilibrium by residual
-    /// correction (see the module documentation); returns the number of
-    /// triangular solves.
-    fn solve_round(&mut self, dem: &mut Dem) -> u64 {
-        let n = self.n;
+    /// Solve the current stiffness state to equilibrium: PCG on the true
+    /// (ungrounded) law from the current state, preconditioned by `K0⁻¹`;
+    /// `K0 := K` when PCG needs more than `refactor_after` iterations. The
+    /// residual is recomputed from the force laws after every PCG run
+    /// (restart), so the answer is the law's equilibrium, not the
+    /// recurrence's.
+    fn solve_round(&mut self, dem: &mut Dem) -> Result<(), String> {
+        self.prepare(dem)?;
         let fnorm = dem
             .particles
             .external_force_n
@@ -815,49 +1028,77 @@ impl Solver {
             .map(|f| dot(*f, *f))
             .sum::<f64>()
             .sqrt();
-        let mut solves = 0;
+        let tol = SOLVE_TOLERANCE * fnorm;
         let mut r = std::mem::take(&mut self.r);
-        let mut last = f64::INFINITY;
-        let mut disp = vec![0.0; 6 * n];
-        for _ in 0..MAX_REFINE {
-            self.net_forces(dem, &mut r);
-            self.project(dem, &mut r, None, true);
-            for (dof, v) in r.iter_mut().enumerate() {
-                if self.held(dof) {
-                    *v = 0.0;
-                }
+        let mut x = std::mem::take(&mut self.x);
+        let mut work = std::mem::take(&mut self.pcg);
+        let mut last = self.true_residual(dem, &mut r);
+        let mut result = Ok(());
+        for _ in 0..MAX_RESTARTS {
+            if last <= tol || last == 0.0 || !last.is_finite() {
+                break;
             }
-            let rn = r.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if rn <= REFINE_TOLERANCE * fnorm || rn == 0.0 || rn.is_nan() || rn >= 0.5 * last {
+            let exact = self.factored == self.codes;
+            let cap = if exact {
+                20
+            } else {
+                self.refactor_after.max(1)
+            };
+            x.fill(0.0);
+            let Some(mut factor) = self.factor.take() else {
+                break;
+            };
+            let mut solves = 0u64;
+            let t = std::time::Instant::now();
+            let out = pcg::solve(
+                &mut x,
+                &mut r,
+                tol,
+                cap,
+                &mut work,
+                |v, o| self.apply_k(v, o),
+                |v, o| {
+                    o.copy_from_slice(v);
+                    factor.solve_in_place(o);
+                    solves += 1;
+                    for (dof, z) in o.iter_mut().enumerate() {
+                        if self.held(dof) {
+                            *z = 0.0;
+                        }
+                    }
+                },
+            );
+            self.factor = Some(factor);
+            self.counters.solve_time_s += t.elapsed().as_secs_f64();
+            self.counters.solves += solves;
+            self.counters.pcg_iterations += out.iterations;
+            self.since_factor += out.iterations;
+            self.apply_correction(dem, &x);
+            let rn = self.true_residual(dem, &mut r);
+            if rn <= tol {
+                break;
+            }
+            if !out.converged && !exact {
+                // K0 is too far from K: make it K and go on from here.
+                if let Err(e) = self.refactor(dem) {
+                    result = Err(e);
+                    break;
+                }
+            } else if rn >= 0.5 * last {
+                // Round-off floor of the force laws.
                 break;
             }
             last = rn;
-            let Some(llt) = self.llt.as_ref() else { break };
-            let t = std::time::Instant::now();
-            llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut r, 6 * n, 1));
-            self.counters.solve_time_s += t.elapsed().as_secs_f64();
-            self.counters.solves += 1;
-            solves += 1;
-            // Apply the correction, then remove its rigid-body part.
-            for p in 0..n {
-                for x in 0..3 {
-                    disp[6 * p + x] = dem.particles.displacement_m[p][x] + r[6 * p + x];
-                }
-                let t = scale(
-                    [r[6 * p + 3], r[6 * p + 4], r[6 * p + 5]],
-                    1.0 / self.radius,
-                );
-                self.theta[p] = add(self.theta[p], t);
-            }
-            let mut theta = std::mem::take(&mut self.theta);
-            self.project(dem, &mut disp, Some(&mut theta), false);
-            self.theta = theta;
-            for p in 0..n {
-                dem.particles.displacement_m[p] = [disp[6 * p], disp[6 * p + 1], disp[6 * p + 2]];
-            }
+        }
+        // Amortisation: K0 drifted from K far enough that the iterations
+        // it costs have paid for a factorisation of the current state.
+        if result.is_ok() && self.since_factor > self.factor_cost && self.factored != self.codes {
+            result = self.refactor(dem);
         }
         self.r = r;
-        solves
+        self.x = x;
+        self.pcg = work;
+        result
     }
 
     /// Update contact states from the current solution; true if anything
@@ -866,7 +1107,7 @@ impl Solver {
     /// (measured as a force) flip in one iteration: flipping all at once
     /// makes contacts at overlaps ~10⁻¹³ m chatter, since closing one adds a
     /// spring K_n ≫ k̄_n A that pushes its neighbours open.
-    fn update_active_set(&mut self, dem: &Dem, tol: f64) -> bool {
+    fn update_active_set(&mut self, dem: &Dem, tol: f64, fraction: f64) -> (bool, usize) {
         // (violation [N], d, p, kind): 0 open, 1 close, 2 stick→slip, 3 slip→stick.
         let mut flips: Vec<(f64, usize, usize, u8)> = Vec::new();
         let mut changed = false;
@@ -915,14 +1156,22 @@ impl Solver {
                 }
             }
         }
+        // Hysteresis: a contact that already flipped MAX_FLIPS times since
+        // the last break keeps its state (chatter); counted, not hidden.
+        let before = flips.len();
+        flips.retain(|&(_, d, p, _)| self.pairs[d].flips[p] < MAX_FLIPS);
+        self.frozen_violations = before - flips.len();
         let vmax = flips.iter().map(|f| f.0).fold(0.0, f64::max);
+        let mut flipped = 0;
         for &(v, d, p, kind) in &flips {
-            if v < FLIP_FRACTION * vmax {
+            if v < fraction * vmax || (fraction >= 1.0 && flipped > 0) {
                 continue;
             }
             changed = true;
+            flipped += 1;
             let f = self.pair_forces(dem, d, p);
             let pd = &mut self.pairs[d];
+            pd.flips[p] += 1;
             match kind {
                 0 => {
                     pd.closed[p] = false;
@@ -953,7 +1202,19 @@ impl Solver {
                 }
             }
         }
-        changed
+        (changed, flipped)
+    }
+
+    /// A hash of every contact's open/closed/slip state (chatter detection).
+    fn contact_state_hash(&self) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for pd in &self.pairs {
+            for (c, s) in pd.closed.iter().zip(&pd.slip) {
+                h ^= (*c as u64) | ((*s as u64) << 1);
+                h = h.wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+        h
     }
 
     /// The intact bond most over its strength: (ratio, d, p), ties to the
@@ -1122,7 +1383,7 @@ impl Relaxation for StaticRelaxation {
             .as_ref()
             .is_some_and(|s| lattice_matches(s, &dem.lattice))
         {
-            match Solver::new(dem, self.settings.grounding) {
+            match Solver::new(dem, &self.settings) {
                 Ok(s) => self.state = Some(Box::new(s)),
                 Err(e) => {
                     self.last_error = Some(e);
@@ -1149,27 +1410,51 @@ impl Relaxation for StaticRelaxation {
         let mut active_ok;
         loop {
             active_ok = false;
+            // Chatter guard: a flip that returns to a contact state seen
+            // since the last break makes the iteration more conservative —
+            // first only the violations within a factor 2 of the largest,
+            // then only the largest — and the cap ends it with a report.
+            let mut seen: Vec<u64> = Vec::new();
+            let mut settled = false;
+            let mut fraction = 0.0;
+            for pd in &mut s.pairs {
+                pd.flips.fill(0);
+            }
             for _ in 0..self.settings.max_active_set_iterations.max(1) {
-                if let Err(e) = s.ensure_factor(dem) {
+                if let Err(e) = s.solve_round(dem) {
                     self.last_error = Some(e);
                     let mut out = failed(dem);
                     out.steps = steps;
                     out.bonds_broken = broken;
                     return out;
                 }
-                s.solve_round(dem);
                 steps += 1;
                 s.counters.active_set_iterations += 1;
-                if !s.update_active_set(dem, tol) {
-                    active_ok = true;
+                let (changed, flips) = s.update_active_set(dem, tol, fraction);
+
+                if !changed {
+                    settled = true;
+                    active_ok = s.frozen_violations == 0;
+                    if !active_ok {
+                        s.counters.frozen_contacts += s.frozen_violations as u64;
+                    }
                     break;
                 }
+                if flips > 0 {
+                    let h = s.contact_state_hash();
+                    if seen.contains(&h) {
+                        s.counters.active_set_cycles += 1;
+                        fraction = if fraction == 0.0 { FLIP_FRACTION } else { 1.0 };
+                    }
+                    seen.push(h);
+                }
             }
-            if !active_ok {
+            if !settled {
                 // The cap left states updated after the last solve: solve
                 // them, so that the reported state and residual agree.
-                if s.ensure_factor(dem).is_ok() {
-                    s.solve_round(dem);
+                s.counters.active_set_capped += 1;
+                if let Err(e) = s.solve_round(dem) {
+                    self.last_error = Some(e);
                 }
             }
             let Some((_, d, p)) = s.most_loaded_bond(dem) else {
@@ -1185,6 +1470,8 @@ impl Relaxation for StaticRelaxation {
             }
             broken += 1;
         }
+        s.counters.frames += 1;
+        s.counters.breaks += broken as u64;
         s.commit(dem);
         let ratio = s.relative_residual(dem);
         RelaxOutcome {

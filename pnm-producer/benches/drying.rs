@@ -18,8 +18,8 @@ use std::process::Command;
 use std::time::Instant;
 
 use pnm_producer::scene::{FramePolicyKind, RegimeKind, SolverKind};
-use protocol::transport::NullSink;
 use pnm_producer::{Scene, Silent, Simulation};
+use protocol::transport::NullSink;
 
 const DEFAULT_SIZES: &str = "5x5x10,10x10x20,20x20x40,25x25x50";
 

@@ -8,8 +8,8 @@ use common::{record, scene};
 use pnm_producer::phase::NodeState;
 use pnm_producer::regime::{Regime, Viscous};
 use pnm_producer::scene::{RegimeKind, Scene};
-use protocol::transport::MemorySink;
 use pnm_producer::{Error, Silent, Simulation};
+use protocol::transport::MemorySink;
 use protocol::{DryingStats, Message};
 
 /// Water at 20 °C, ν = μ/ρ = 1.002e-3 Pa·s / 998.2 kg/m³ [m²/s].

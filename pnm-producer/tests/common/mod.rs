@@ -2,8 +2,8 @@
 #![allow(dead_code)]
 
 use pnm_producer::scene::{FramePolicyKind, RegimeKind};
-use protocol::transport::MemorySink;
 use pnm_producer::{Scene, Silent};
+use protocol::transport::MemorySink;
 use protocol::{DryingEnd, DryingStats, ForceFrame, ForceUpdate, Message, RecordingHeader};
 
 /// The paper's scene at a given lattice size and regime, every event a frame.

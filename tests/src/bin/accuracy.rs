@@ -4,6 +4,11 @@
 //!
 //! `cargo run --release -p tests --bin accuracy -- [PX PY PZ]` (default
 //! 10 10 20). Writes `out/accuracy/accuracy.png` and prints the table.
+//!
+//! `… --bin accuracy -- static [PX PY PZ] [--frictionless]`: the static
+//! engine against the dynamic one with step caps 100/500/2000 and a
+//! tolerance-based "converged" run (tolerance 1e-6, cap 20000) on the same
+//! nonviscous drying (see [`static_vs_dynamic`]).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -121,7 +126,86 @@ fn displacement_error(a: &Outcome, reference: &Outcome) -> f64 {
     norm(&diff) / norm(&reference.final_displacement_m).max(f64::MIN_POSITIVE)
 }
 
+/// Issue 8 item 5: crack counts by kind and period and wall time, static
+/// engine vs dynamic engine with step caps, on one recording (Table 2
+/// scene, force scale 7e-8 N, Table 1 material).
+fn static_vs_dynamic(lattice: [u32; 3], frictionless: bool) {
+    let dir = case_dir("accuracy-static");
+    let scene = vec![format!(
+        "lattice.particles=[{}, {}, {}]",
+        lattice[0], lattice[1], lattice[2]
+    )];
+    let rec = dir.join("drying.mcap");
+    produce(&scene_path("table2-strength-sweep"), &scene, &rec);
+    let mut rows: Vec<(&str, Vec<&str>)> = vec![("static", vec!["relaxation.engine=static"])];
+    for (label, cap) in [
+        ("dynamic cap 100", "relaxation.max_steps=100"),
+        ("dynamic cap 500", "relaxation.max_steps=500"),
+        ("dynamic cap 2000", "relaxation.max_steps=2000"),
+    ] {
+        rows.push((label, vec![cap]));
+    }
+    rows.push((
+        "dynamic tol 1e-6, cap 20000",
+        vec!["relaxation.tolerance=1e-6", "relaxation.max_steps=20000"],
+    ));
+    println!(
+        "Static vs dynamic, {}×{}×{} nonviscous, Table 1 material{}",
+        lattice[0],
+        lattice[1],
+        lattice[2],
+        if frictionless { ", friction 0" } else { "" }
+    );
+    println!(
+        "| engine | wall s | normal 1st | shear 1st | normal 2nd | shear 2nd | total | unconverged frames | steps |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for (i, (label, sets)) in rows.into_iter().enumerate() {
+        let mut args = vec![
+            "--material".to_string(),
+            material_path("stiff-alumina").display().to_string(),
+            "--threads".into(),
+            "1".into(),
+        ];
+        let mut all: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        if frictionless {
+            all.push("contact.friction=0".into());
+        }
+        for m in all {
+            args.push("--set".into());
+            args.push(m);
+        }
+        let t0 = Instant::now();
+        let (path, s) = consume(&rec, &args, &dir.join(format!("run-{i}"))).remove(0);
+        let wall = t0.elapsed().as_secs_f64();
+        let unconverged = read_all(&path)
+            .iter()
+            .filter(|m| matches!(m, Message::Equilibrium(e) if !e.converged))
+            .count();
+        println!(
+            "| {label} | {wall:.1} | {} | {} | {} | {} | {} | {unconverged} | {} |",
+            s.first_period.normal,
+            s.first_period.shear,
+            s.second_period.normal,
+            s.second_period.shear,
+            s.cracks_normal + s.cracks_shear,
+            s.dem_steps_total,
+        );
+    }
+}
+
 fn main() {
+    let raw: Vec<String> = std::env::args().skip(1).collect();
+    if raw.first().is_some_and(|a| a == "static") {
+        let v: Vec<u32> = raw.iter().filter_map(|a| a.parse().ok()).collect();
+        let lattice = if v.len() == 3 {
+            [v[0], v[1], v[2]]
+        } else {
+            [10, 10, 20]
+        };
+        static_vs_dynamic(lattice, raw.iter().any(|a| a == "--frictionless"));
+        return;
+    }
     let args: Vec<u32> = std::env::args()
         .skip(1)
         .filter_map(|a| a.parse().ok())
