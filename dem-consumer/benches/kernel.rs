@@ -207,7 +207,7 @@ fn main() {
     if let Ok(path) = std::env::var("DEM_BENCH_RECORDING") {
         println!("\n## Full coupled run: {path} against Table 1, 1 thread\n");
         let mut src = protocol::transport::open_source(&path).expect("open the recording");
-        let mut sink = VecSink::default();
+        let mut sink = protocol::transport::MemorySink::default();
         let t = Instant::now();
         let summary = dem_consumer::replay::replay(
             dem_consumer::replay::source_items(src.as_mut()),

@@ -9,7 +9,7 @@ use common::{record, scene};
 use pnm_producer::Simulation;
 use pnm_producer::phase::NodeState;
 use pnm_producer::scene::{GAS_CONSTANT_J_MOL_K, RegimeKind};
-use protocol::{DryingPeriod, Message};
+use protocol::DryingPeriod;
 
 /// Liquid lost by each frame = ∫ rate dt up to that frame, to 1e-9 of the
 /// mass lost, from the recorded drying curve alone (every event a frame,
@@ -178,22 +178,11 @@ fn immobile_has_a_sharp_front_and_dry_layer_diffusion() {
 fn same_seed_same_recording_other_seed_different() {
     for regime in [RegimeKind::Nonviscous, RegimeKind::Immobile] {
         let mut s = scene([5, 5, 8], regime);
-        let strip = |mut msgs: Vec<Message>| {
-            for m in &mut msgs {
-                if let Message::DryingEnd(e) = m {
-                    e.wall_time_s = 0.0;
-                    for c in &mut e.effects {
-                        c.time_s = 0.0;
-                    }
-                }
-            }
-            msgs
-        };
-        let a = strip(record(&s).messages);
-        let b = strip(record(&s).messages);
+        let a = common::without_timing(record(&s).messages);
+        let b = common::without_timing(record(&s).messages);
         assert_eq!(a, b, "{regime:?}: same seed, same recording");
         s.network.seed = 2;
-        let c = strip(record(&s).messages);
+        let c = common::without_timing(record(&s).messages);
         assert_ne!(a, c, "{regime:?}: other seed, other recording");
     }
 }

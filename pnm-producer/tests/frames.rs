@@ -220,32 +220,24 @@ fn force_change_policy_emits_when_a_force_moved_more_than_the_tolerance() {
 /// Effects a scene does not ask for do no work (issue 5 item 2).
 #[test]
 fn disabled_effects_do_zero_work() {
-    let find = |rec: &common::Recording, name: &str| {
-        rec.end
-            .effects
-            .iter()
-            .find(|e| e.name == name)
-            .unwrap_or_else(|| panic!("no effect {name}"))
-            .clone()
-    };
     let imm = record(&scene([5, 5, 10], RegimeKind::Immobile));
-    let c = find(&imm, "cluster_labelling");
+    let c = imm.effect("cluster_labelling");
     assert!(!c.enabled && c.work == 0 && c.time_s == 0.0, "{c:?}");
     assert!(imm.stats.iter().all(|s| s.cluster_count == 0));
     let nv = record(&scene([5, 5, 10], RegimeKind::Nonviscous));
-    let c = find(&nv, "cluster_labelling");
+    let c = nv.effect("cluster_labelling");
     assert!(c.enabled && c.work > 0, "{c:?}");
     for rec in [&imm, &nv] {
-        let v = find(rec, "vapour_solve");
+        let v = rec.effect("vapour_solve");
         assert!(v.enabled && v.work == rec.end.vapour_solves && v.work > 0);
-        let f = find(rec, "force_frames");
+        let f = rec.effect("force_frames");
         assert!(f.enabled && f.work > 0);
     }
     let mut s = scene([5, 5, 10], RegimeKind::Nonviscous);
     s.output.forces = false;
     let no_forces = record(&s);
     assert!(no_forces.forces.is_empty());
-    let f = find(&no_forces, "force_frames");
+    let f = no_forces.effect("force_frames");
     assert!(!f.enabled && f.work == 0 && f.time_s == 0.0, "{f:?}");
     // Switching an output off does not change the physics.
     assert_eq!(no_forces.stats, nv.stats);

@@ -354,23 +354,12 @@ fn water_lies_between_the_limits() {
 
 #[test]
 fn same_seed_same_recording_and_zero_std_dries() {
-    let strip = |mut msgs: Vec<Message>| {
-        for m in &mut msgs {
-            if let Message::DryingEnd(e) = m {
-                e.wall_time_s = 0.0;
-                for c in &mut e.effects {
-                    c.time_s = 0.0;
-                }
-            }
-        }
-        msgs
-    };
     let mut s = viscous([5, 5, 8], WATER_NU);
-    let a = strip(record(&s).messages);
-    let b = strip(record(&s).messages);
+    let a = common::without_timing(record(&s).messages);
+    let b = common::without_timing(record(&s).messages);
     assert_eq!(a, b, "same seed, same recording");
     s.network.seed = 2;
-    assert_ne!(a, strip(record(&s).messages));
+    assert_ne!(a, common::without_timing(record(&s).messages));
     s.network.throat_radius_std_m = 0.0;
     let z1 = record(&s);
     let z2 = record(&s);
@@ -383,22 +372,14 @@ fn same_seed_same_recording_and_zero_std_dries() {
 #[test]
 fn effects_report_the_meniscus_iteration() {
     let rec = record(&viscous([5, 5, 10], WATER_NU));
-    let get = |name: &str| {
-        rec.end
-            .effects
-            .iter()
-            .find(|e| e.name == name)
-            .unwrap_or_else(|| panic!("no effect {name}"))
-            .clone()
-    };
-    let it = get("meniscus_iteration");
+    let it = rec.effect("meniscus_iteration");
     assert!(it.enabled && it.work > rec.end.events);
     println!(
         "{:.3} meniscus iterations per event",
         it.work as f64 / (rec.end.events + 1) as f64
     );
-    assert!(get("liquid_pressure_factorisation").work >= 1);
-    assert!(get("cluster_labelling").enabled);
+    assert!(rec.effect("liquid_pressure_factorisation").work >= 1);
+    assert!(rec.effect("cluster_labelling").enabled);
     assert_eq!(rec.header.regime, "viscous");
 }
 

@@ -168,31 +168,13 @@ pub fn synthetic_drying(dims: [usize; 3], force_scale_n: f64, frames: u64) -> Ve
     out
 }
 
-/// Collects what a replay writes.
-#[derive(Default)]
-pub struct VecSink {
-    pub messages: Vec<Message>,
-    pub finished: bool,
-}
-
-impl protocol::MessageSink for VecSink {
-    fn write(&mut self, msg: &Message) -> Result<(), protocol::ProtocolError> {
-        self.messages.push(msg.clone());
-        Ok(())
-    }
-    fn finish(&mut self) -> Result<(), protocol::ProtocolError> {
-        self.finished = true;
-        Ok(())
-    }
-}
-
 /// Run a replay over in-memory input items and collect its output.
 pub fn run_items(
     items: Vec<Result<Message, String>>,
     material: &MaterialSource,
     threads: usize,
 ) -> (Vec<Message>, protocol::RunSummary) {
-    let mut sink = VecSink::default();
+    let mut sink = protocol::transport::MemorySink::default();
     let summary = dem_consumer::replay::replay(items.into_iter(), material, &mut sink, threads);
     assert!(sink.finished, "the output must be finalised");
     (sink.messages, summary)

@@ -4,7 +4,9 @@
 use pnm_producer::scene::{FramePolicyKind, RegimeKind};
 use pnm_producer::{Scene, Silent};
 use protocol::transport::MemorySink;
-use protocol::{DryingEnd, DryingStats, ForceFrame, ForceUpdate, Message, RecordingHeader};
+use protocol::{
+    DryingEnd, DryingStats, EffectCounter, ForceFrame, ForceUpdate, Message, RecordingHeader,
+};
 
 /// The paper's scene at a given lattice size and regime, every event a frame.
 pub fn scene(particles: [u32; 3], regime: RegimeKind) -> Scene {
@@ -21,6 +23,31 @@ pub struct Recording {
     pub stats: Vec<DryingStats>,
     pub end: DryingEnd,
     pub messages: Vec<Message>,
+}
+
+impl Recording {
+    /// The end record's counter for effect `name` (panics if absent).
+    pub fn effect(&self, name: &str) -> EffectCounter {
+        self.end
+            .effects
+            .iter()
+            .find(|e| e.name == name)
+            .unwrap_or_else(|| panic!("no effect {name}"))
+            .clone()
+    }
+}
+
+/// The messages with wall-clock times zeroed: what must repeat bit for bit.
+pub fn without_timing(mut msgs: Vec<Message>) -> Vec<Message> {
+    for m in &mut msgs {
+        if let Message::DryingEnd(e) = m {
+            e.wall_time_s = 0.0;
+            for c in &mut e.effects {
+                c.time_s = 0.0;
+            }
+        }
+    }
+    msgs
 }
 
 pub fn record(scene: &Scene) -> Recording {
