@@ -170,6 +170,10 @@ pub struct RelaxationSpec {
     /// Factor on every mass and moment of inertia (1 = physical masses).
     #[serde(default = "default_mass_scaling")]
     pub mass_scaling: f64,
+    /// Dynamic engine: blend each frame's forces in from the previous
+    /// frame's over this many steps (0 = at once, the paper).
+    #[serde(default)]
+    pub load_ramp_steps: u64,
 }
 
 fn default_tolerance() -> f64 {
@@ -197,6 +201,7 @@ impl Default for RelaxationSpec {
             check_interval: default_check_interval(),
             safety_factor: default_safety(),
             mass_scaling: default_mass_scaling(),
+            load_ramp_steps: 0,
         }
     }
 }
@@ -262,6 +267,7 @@ pub struct Material {
     pub check_interval: u64,
     pub safety_factor: f64,
     pub mass_scaling: f64,
+    pub load_ramp_steps: u64,
     pub snapshot_every_frames: u64,
     pub snapshot_last: bool,
     pub engine: EngineKind,
@@ -586,6 +592,13 @@ fn resolve(
         )));
     }
     positive(path, "relaxation.mass_scaling", r.mass_scaling)?;
+    if r.load_ramp_steps > r.max_steps {
+        return Err(err(format!(
+            "relaxation.load_ramp_steps = {} exceeds relaxation.max_steps = {}: \
+             a frame would end before its full load is applied",
+            r.load_ramp_steps, r.max_steps
+        )));
+    }
     Ok(Material {
         name: name.to_string(),
         particle_radius_m: header_radius_m,
@@ -603,6 +616,7 @@ fn resolve(
         check_interval: r.check_interval,
         safety_factor: safety,
         mass_scaling: r.mass_scaling,
+        load_ramp_steps: r.load_ramp_steps,
         snapshot_every_frames: f.outputs.snapshot_every_frames,
         snapshot_last: f.outputs.snapshot_last,
         engine: r.engine,
@@ -675,6 +689,13 @@ mod tests {
         s.set("bond.model=none").unwrap();
         let e = s.resolve(250e-9, 1.0).unwrap_err().to_string();
         assert!(e.contains("not used by bond model none"), "{e}");
+        let mut s = MaterialSource::parse("a", "x", ALUMINA).unwrap();
+        s.set("relaxation.load_ramp_steps=501").unwrap();
+        let e = s.resolve(250e-9, 1.0).unwrap_err().to_string();
+        assert!(
+            e.contains("load_ramp_steps = 501") && e.contains("max_steps = 500"),
+            "{e}"
+        );
     }
 
     #[test]

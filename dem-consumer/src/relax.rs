@@ -26,6 +26,7 @@ use crate::dem::Dem;
 use crate::kernel::BreakEvent;
 use crate::material::{EngineKind, Material};
 use crate::static_relax::{StaticRelaxation, StaticSettings};
+use crate::vec3::{V3, add, scale, sub};
 
 /// The convergence measure; see the module documentation.
 pub fn unbalanced_ratio(
@@ -74,11 +75,54 @@ pub trait Relaxation {
 /// is evaluated every `check_interval` steps and at the cap (its sums cost
 /// two square roots per pair and particle, ~5–10 % of a step); a frame
 /// therefore stops at a multiple of the interval or at the cap.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// **Load ramp** (`load_ramp_steps = n > 0`): a frame's forces are not
+/// applied at once but blended (smoothstep 3x² − 2x³) from the previous
+/// frame's over its first n steps (frame 0 ramps up from zero). A load applied at once sets
+/// an under-damped lattice ringing with up to twice the static stress, and
+/// the transient breaks bonds that equilibrium would not; the ramp takes
+/// the quasi-static path the drying takes (forces grow over seconds, the
+/// lattice's periods are nanoseconds). Convergence is only tested once the
+/// full load is on. n = 0 is the paper's procedure.
+#[derive(Debug, Clone, PartialEq)]
 pub struct DynamicRelaxation {
     pub tolerance: f64,
     pub max_steps: u64,
     pub check_interval: u64,
+    pub load_ramp_steps: u64,
+    /// The previous frame's forces (the ramp's start) and this frame's.
+    ramp_from: Vec<V3>,
+    ramp_to: Vec<V3>,
+}
+
+impl DynamicRelaxation {
+    pub fn new(tolerance: f64, max_steps: u64, check_interval: u64, load_ramp_steps: u64) -> Self {
+        Self {
+            tolerance,
+            max_steps,
+            check_interval,
+            load_ramp_steps,
+            ramp_from: Vec::new(),
+            ramp_to: Vec::new(),
+        }
+    }
+
+    /// Sets the applied forces of ramp step `k` of `n` (k = n: exactly the target).
+    fn ramp_forces(&self, dem: &mut Dem, k: u64, n: u64) {
+        let ext = &mut dem.particles.external_force_n;
+        if k >= n {
+            ext.copy_from_slice(&self.ramp_to);
+        } else {
+            // Smoothstep: the load rate is zero at both ends, so the lattice
+            // is not left lagging behind a load that stops abruptly (the
+            // lag's dashpot force would pass for balance in the ratio).
+            let x = k as f64 / n as f64;
+            let t = x * x * (3.0 - 2.0 * x);
+            for ((e, a), b) in ext.iter_mut().zip(&self.ramp_from).zip(&self.ramp_to) {
+                *e = add(*a, scale(sub(*b, *a), t));
+            }
+        }
+    }
 }
 
 impl Relaxation for DynamicRelaxation {
@@ -96,8 +140,21 @@ impl Relaxation for DynamicRelaxation {
         let mut converged = false;
         let mut broken = 0u32;
         let every = self.check_interval.max(1);
+        let ramp = self.load_ramp_steps.min(self.max_steps);
+        if ramp > 0 {
+            let target = &dem.particles.external_force_n;
+            self.ramp_to.clear();
+            self.ramp_to.extend_from_slice(target);
+            if self.ramp_from.len() != target.len() {
+                self.ramp_from = vec![[0.0; 3]; target.len()];
+            }
+        }
         while steps < self.max_steps {
-            let measure = (steps + 1).is_multiple_of(every) || steps + 1 == self.max_steps;
+            if steps < ramp {
+                self.ramp_forces(dem, steps + 1, ramp);
+            }
+            let measure = steps + 1 >= ramp
+                && ((steps + 1).is_multiple_of(every) || steps + 1 == self.max_steps);
             let sums = dem.step_with(measure);
             for (id, b) in &dem.breaks {
                 on_break(*id, b, steps);
@@ -111,6 +168,9 @@ impl Relaxation for DynamicRelaxation {
                     break;
                 }
             }
+        }
+        if ramp > 0 {
+            std::mem::swap(&mut self.ramp_from, &mut self.ramp_to);
         }
         RelaxOutcome {
             steps,
@@ -134,11 +194,12 @@ pub enum Engine {
 impl Engine {
     pub fn for_material(m: &Material) -> Self {
         match m.engine {
-            EngineKind::Dynamic => Engine::Dynamic(DynamicRelaxation {
-                tolerance: m.tolerance,
-                max_steps: m.max_steps,
-                check_interval: m.check_interval,
-            }),
+            EngineKind::Dynamic => Engine::Dynamic(DynamicRelaxation::new(
+                m.tolerance,
+                m.max_steps,
+                m.check_interval,
+                m.load_ramp_steps,
+            )),
             EngineKind::Static => {
                 Engine::Static(Box::new(StaticRelaxation::new(StaticSettings::default())))
             }

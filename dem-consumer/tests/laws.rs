@@ -14,11 +14,7 @@ use protocol::CrackKind;
 fn relax_tight(dem: &mut Dem, tolerance: f64, max_steps: u64) -> (bool, Vec<(u32, BreakEvent)>) {
     dem.external_forces_changed();
     let mut breaks = Vec::new();
-    let mut e = DynamicRelaxation {
-        tolerance,
-        max_steps,
-        check_interval: 1,
-    };
+    let mut e = DynamicRelaxation::new(tolerance, max_steps, 1, 0);
     let out = e.relax(dem, &mut |id, b, _| breaks.push((id, *b)));
     (out.converged, breaks)
 }

@@ -54,11 +54,7 @@ fn saturated_frame_compresses_mirror_symmetrically() {
     let mut d = dem(dims, ALUMINA, &[], 1e-11);
     d.particles.external_force_n.copy_from_slice(&forces);
     d.external_forces_changed();
-    let mut e = dem_consumer::relax::DynamicRelaxation {
-        tolerance: 1e-6,
-        max_steps: 20_000,
-        check_interval: 1,
-    };
+    let mut e = dem_consumer::relax::DynamicRelaxation::new(1e-6, 20_000, 1, 0);
     let mut breaks = 0;
     dem_consumer::relax::Relaxation::relax(&mut e, &mut d, &mut |_, _, _| breaks += 1);
     assert_eq!(breaks, 0);

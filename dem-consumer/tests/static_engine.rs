@@ -24,11 +24,7 @@ fn solve_static(
 
 fn solve_dynamic(dem: &mut Dem, tolerance: f64, max_steps: u64) -> RelaxOutcome {
     dem.external_forces_changed();
-    let mut e = DynamicRelaxation {
-        tolerance,
-        max_steps,
-        check_interval: 1,
-    };
+    let mut e = DynamicRelaxation::new(tolerance, max_steps, 1, 0);
     e.relax(dem, &mut |_, _, _| panic!("no bond may break here"))
 }
 

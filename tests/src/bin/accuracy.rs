@@ -149,6 +149,16 @@ fn static_vs_dynamic(lattice: [u32; 3], frictionless: bool) {
         "dynamic tol 1e-6, cap 20000",
         vec!["relaxation.tolerance=1e-6", "relaxation.max_steps=20000"],
     ));
+    // The same with each frame's load blended in over 2 000 steps (≈ one
+    // bond period): the quasi-static path, no ringing transient.
+    rows.push((
+        "dynamic ramp 2000, tol 1e-6, cap 20000",
+        vec![
+            "relaxation.load_ramp_steps=2000",
+            "relaxation.tolerance=1e-6",
+            "relaxation.max_steps=20000",
+        ],
+    ));
     println!(
         "Static vs dynamic, {}×{}×{} nonviscous, Table 1 material{}",
         lattice[0],
