@@ -178,6 +178,31 @@ impl Hot {
     }
 }
 
+/// Geometry of the pair `(i, j = i + stride_d)` from the old displacements:
+/// unit normal and overlap. Its root and division form the longest
+/// dependency chain of a slot; computed for a run of slots first (see
+/// [`dir_run`]), the chains of several slots overlap.
+#[inline(always)]
+fn geometry(h: &Hot, d: usize, ui: V3, uj: V3) -> (V3, f64) {
+    let du = sub(uj, ui);
+    let mut dv = du;
+    dv[d] += h.two_r;
+    // A coincident pair (|d| = 0) would divide by zero: the floor (10⁻¹²
+    // of a diameter) gives it a zero normal instead of NaN. Plain
+    // comparison (one `maxsd`): a NaN length also gives the floor, as
+    // `f64::max` did.
+    let len = norm(dv);
+    let floor = 1e-12 * h.two_r;
+    let len = if len > floor { len } else { floor };
+    // Overlap 2R − |d| without the cancellation of subtracting two nearly
+    // equal lengths: |d|² − 4R² = 4R·du_d + |du|². One division gives both
+    // 1/|d| and 1/(|d| + 2R).
+    let inv = 1.0 / (len * (len + h.two_r));
+    let n = scale(dv, (len + h.two_r) * inv);
+    let overlap = -(2.0 * h.two_r * du[d] + dot(du, du)) * (len * inv);
+    (n, overlap)
+}
+
 /// The interaction of the pair `(i, j = i + stride_d)` from their old state.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -192,18 +217,23 @@ fn slot<const MODEL: u8, const ROT: bool, const VISC: bool>(
     wj: V3,
     st: SlotState<'_>,
 ) -> SlotOut {
-    let du = sub(uj, ui);
-    let mut dv = du;
-    dv[d] += h.two_r;
-    // A coincident pair (|d| = 0) would divide by zero: the floor (10⁻¹²
-    // of a diameter) gives it a zero normal instead of NaN.
-    let len = norm(dv).max(1e-12 * h.two_r);
-    // Overlap 2R − |d| without the cancellation of subtracting two nearly
-    // equal lengths: |d|² − 4R² = 4R·du_d + |du|². One division gives both
-    // 1/|d| and 1/(|d| + 2R).
-    let inv = 1.0 / (len * (len + h.two_r));
-    let n = scale(dv, (len + h.two_r) * inv);
-    let overlap = -(2.0 * h.two_r * du[d] + dot(du, du)) * (len * inv);
+    let (n, overlap) = geometry(h, d, ui, uj);
+    slot_forces::<MODEL, ROT, VISC>(h, n, overlap, vi, vj, wi, wj, st)
+}
+
+/// The interaction of a pair with normal `n` and overlap `overlap`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn slot_forces<const MODEL: u8, const ROT: bool, const VISC: bool>(
+    h: &Hot,
+    n: V3,
+    overlap: f64,
+    vi: V3,
+    vj: V3,
+    wi: V3,
+    wj: V3,
+    st: SlotState<'_>,
+) -> SlotOut {
     let mut vrel = sub(vj, vi);
     if ROT {
         // Velocity of j's contact point relative to i's: −R (ω_i + ω_j) × n.
@@ -454,6 +484,83 @@ fn slot_break(d: usize, slot: usize, c: (CrackKind, f64, f64), ui: V3, uj: V3) -
     }
 }
 
+/// The slots of one direction whose lower particles are `lo..lo + n`
+/// (upper = lower + `stride`). Every array is sliced to exactly `n` first,
+/// so the loop has no bounds checks and keeps no lengths live.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn dir_run<const MODEL: u8, const ROT: bool, const VISC: bool>(
+    h: &Hot,
+    d: usize,
+    lo: usize,
+    n: usize,
+    stride: usize,
+    u: &[V3],
+    v: &[V3],
+    w: &[V3],
+    dm: &mut DirMut<'_>,
+    breaks: &mut Vec<BreakEvent>,
+    base: usize,
+    sums: &mut LayerSums,
+) {
+    let hi = lo + stride;
+    let (ui_s, uj_s) = (&u[lo..lo + n], &u[hi..hi + n]);
+    let (vi_s, vj_s) = (&v[lo..lo + n], &v[hi..hi + n]);
+    let (wi_s, wj_s) = (&w[lo..lo + n], &w[hi..hi + n]);
+    let intact = &mut dm.intact[lo..lo + n];
+    let contact_shear = &mut dm.contact_shear[lo..lo + n];
+    let bond_shear = &mut dm.bond_shear[lo..lo + n];
+    let bond_moment = &mut dm.bond_moment[lo..lo + n];
+    let force = &mut dm.force[lo..lo + n];
+    let moment_lower = &mut dm.moment_lower[lo..lo + n];
+    let moment_upper = &mut dm.moment_upper[lo..lo + n];
+    // Same summation order as adding every slot to the layer sum directly.
+    let mut elastic = sums.force_n[d];
+    let mut friction = sums.friction;
+    // Geometry of a chunk of slots first, then their forces.
+    const CHUNK: usize = 8;
+    let mut start = 0;
+    while start < n {
+        let m = (n - start).min(CHUNK);
+        let mut normal = [[0.0; 3]; CHUNK];
+        let mut overlap = [0.0; CHUNK];
+        for c in 0..m {
+            (normal[c], overlap[c]) = geometry(h, d, ui_s[start + c], uj_s[start + c]);
+        }
+        for c in 0..m {
+            let ix = start + c;
+            let o = slot_forces::<MODEL, ROT, VISC>(
+                h,
+                normal[c],
+                overlap[c],
+                vi_s[ix],
+                vj_s[ix],
+                wi_s[ix],
+                wj_s[ix],
+                SlotState {
+                    intact: &mut intact[ix],
+                    contact_shear: &mut contact_shear[ix],
+                    bond_shear: &mut bond_shear[ix],
+                    bond_moment: &mut bond_moment[ix],
+                },
+            );
+            if let Some(cr) = o.crack {
+                breaks.push(slot_break(d, base + lo + ix, cr, ui_s[ix], uj_s[ix]));
+            }
+            force[ix] = o.force;
+            if ROT {
+                moment_lower[ix] = o.moment_lower;
+                moment_upper[ix] = o.moment_upper;
+            }
+            elastic += o.elastic;
+            friction += o.friction;
+        }
+        start += m;
+    }
+    sums.force_n[d] = elastic;
+    sums.friction = friction;
+}
+
 /// The fused pass over one slab.
 fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: bool>(
     h: &Hot,
@@ -465,6 +572,7 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
     let base = s.k0 * layer;
     let breaks = &mut s.breaks[0];
     breaks.clear();
+    let zero_row: &[V3] = &[];
     for k in s.k0..s.k1 {
         let lk = k - s.k0;
         let mut sums = LayerSums::default();
@@ -475,157 +583,138 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
             // The row's own slots, one direction at a time (small loop
             // bodies spill less); they read only the old state: the row is
             // integrated after them, the rows above later.
-            for ix in 0..px - 1 {
-                let l = row + ix;
-                let j = l + 1;
-                let (ui, uj) = (s.u[l], s.u[j]);
-                let o = slot::<MODEL, ROT, VISC>(
-                    h,
-                    0,
-                    ui,
-                    uj,
-                    s.v[l],
-                    s.v[j],
-                    s.w[l],
-                    s.w[j],
-                    s.x.state(l),
-                );
-                if let Some(c) = o.crack {
-                    breaks.push(slot_break(0, base + l, c, ui, uj));
-                }
-                s.x.put::<ROT>(l, &o);
-                sums.force_n[0] += o.elastic;
-                sums.friction += o.friction;
-            }
+            dir_run::<MODEL, ROT, VISC>(
+                h,
+                0,
+                row,
+                px - 1,
+                1,
+                s.u,
+                s.v,
+                s.w,
+                &mut s.x,
+                breaks,
+                base,
+                &mut sums,
+            );
             if iy + 1 < py {
-                for ix in 0..px {
-                    let l = row + ix;
-                    let j = l + px;
-                    let (ui, uj) = (s.u[l], s.u[j]);
-                    let o = slot::<MODEL, ROT, VISC>(
-                        h,
-                        1,
-                        ui,
-                        uj,
-                        s.v[l],
-                        s.v[j],
-                        s.w[l],
-                        s.w[j],
-                        s.y.state(l),
-                    );
-                    if let Some(c) = o.crack {
-                        breaks.push(slot_break(1, base + l, c, ui, uj));
-                    }
-                    s.y.put::<ROT>(l, &o);
-                    sums.force_n[1] += o.elastic;
-                    sums.friction += o.friction;
-                }
+                dir_run::<MODEL, ROT, VISC>(
+                    h, 1, row, px, px, s.u, s.v, s.w, &mut s.y, breaks, base, &mut sums,
+                );
             }
             if z_here {
-                for ix in 0..px {
-                    let l = row + ix;
-                    let j = l + layer;
-                    let (ui, uj) = (s.u[l], s.u[j]);
-                    let o = slot::<MODEL, ROT, VISC>(
-                        h,
-                        2,
-                        ui,
-                        uj,
-                        s.v[l],
-                        s.v[j],
-                        s.w[l],
-                        s.w[j],
-                        s.z.state(l),
-                    );
-                    if let Some(c) = o.crack {
-                        breaks.push(slot_break(2, base + l, c, ui, uj));
-                    }
-                    s.z.put::<ROT>(l, &o);
-                    sums.force_n[2] += o.elastic;
-                    sums.friction += o.friction;
-                }
+                dir_run::<MODEL, ROT, VISC>(
+                    h, 2, row, px, layer, s.u, s.v, s.w, &mut s.z, breaks, base, &mut sums,
+                );
             }
-            for ix in 0..px {
-                let l = row + ix;
-                let (ui, vi, wi) = (s.u[l], s.v[l], s.w[l]);
 
-                // Gather, in a fixed order: external; below z, y, x; own x, y, z.
-                let mut f = s.f_ext[l];
+            // The row's inputs, each sliced to exactly `px` (no bounds
+            // checks in the particle loop). Gather order per particle:
+            // external; below z, y, x; own x, y, z.
+            let has_below_z = k > 0;
+            let (bz_f, bz_m): (&[V3], &[V3]) = if !has_below_z {
+                (zero_row, zero_row)
+            } else if lk > 0 {
+                let q = row - layer;
+                (&s.z.force[q..q + px], &s.z.moment_upper[q..q + px])
+            } else {
+                let zb = s.z_below.as_ref().expect("boundary below a slab");
+                (&zb.force[row..row + px], &zb.moment_upper[row..row + px])
+            };
+            let has_below_y = iy > 0;
+            let (by_f, by_m): (&[V3], &[V3]) = if has_below_y {
+                let q = row - px;
+                (&s.y.force[q..q + px], &s.y.moment_upper[q..q + px])
+            } else {
+                (zero_row, zero_row)
+            };
+            let has_own_y = iy + 1 < py;
+            let (oy_f, oy_m): (&[V3], &[V3]) = if has_own_y {
+                (&s.y.force[row..row + px], &s.y.moment_lower[row..row + px])
+            } else {
+                (zero_row, zero_row)
+            };
+            let has_own_z = k + 1 < dims[2];
+            let (oz_f, oz_m): (&[V3], &[V3]) = if !has_own_z {
+                (zero_row, zero_row)
+            } else if z_here {
+                (&s.z.force[row..row + px], &s.z.moment_lower[row..row + px])
+            } else {
+                let zt = s.z_top.as_ref().expect("boundary on top of a slab");
+                let q = row - lk * layer;
+                (&zt.force[q..q + px], &zt.moment_lower[q..q + px])
+            };
+            let x_f = &s.x.force[row..row + px];
+            let x_ml = &s.x.moment_lower[row..row + px];
+            let x_mu = &s.x.moment_upper[row..row + px];
+            let u = &mut s.u[row..row + px];
+            let v = &mut s.v[row..row + px];
+            let w = &mut s.w[row..row + px];
+            let f_ext = &s.f_ext[row..row + px];
+            let inv_m_s = &s.inv_m[row..row + px];
+            let inv_i_s = &s.inv_i[row..row + px];
+            for ix in 0..px {
+                let (ui, vi, wi) = (u[ix], v[ix], w[ix]);
+                let mut f = f_ext[ix];
                 let mut m = [0.0; 3];
-                if k > 0 {
-                    let (force, moment) = if lk > 0 {
-                        let q = l - layer;
-                        (s.z.force[q], s.z.moment_upper[q])
-                    } else {
-                        let zb = s.z_below.as_ref().expect("boundary below a slab");
-                        (zb.force[l], zb.moment_upper[l])
-                    };
-                    f = add(f, force);
+                if has_below_z {
+                    f = add(f, bz_f[ix]);
                     if ROT {
-                        m = add(m, moment);
+                        m = add(m, bz_m[ix]);
                     }
                 }
-                if iy > 0 {
-                    let q = l - px;
-                    f = add(f, s.y.force[q]);
+                if has_below_y {
+                    f = add(f, by_f[ix]);
                     if ROT {
-                        m = add(m, s.y.moment_upper[q]);
+                        m = add(m, by_m[ix]);
                     }
                 }
                 if ix > 0 {
-                    let q = l - 1;
-                    f = add(f, s.x.force[q]);
+                    f = add(f, x_f[ix - 1]);
                     if ROT {
-                        m = add(m, s.x.moment_upper[q]);
+                        m = add(m, x_mu[ix - 1]);
                     }
                 }
                 if ix + 1 < px {
-                    f = sub(f, s.x.force[l]);
+                    f = sub(f, x_f[ix]);
                     if ROT {
-                        m = add(m, s.x.moment_lower[l]);
+                        m = add(m, x_ml[ix]);
                     }
                 }
-                if iy + 1 < py {
-                    f = sub(f, s.y.force[l]);
+                if has_own_y {
+                    f = sub(f, oy_f[ix]);
                     if ROT {
-                        m = add(m, s.y.moment_lower[l]);
+                        m = add(m, oy_m[ix]);
                     }
                 }
-                if k + 1 < dims[2] {
-                    let (force, moment) = if z_here {
-                        (s.z.force[l], s.z.moment_lower[l])
-                    } else {
-                        let zt = s.z_top.as_ref().expect("boundary on top of a slab");
-                        let q = l - lk * layer;
-                        (zt.force[q], zt.moment_lower[q])
-                    };
-                    f = sub(f, force);
+                if has_own_z {
+                    f = sub(f, oz_f[ix]);
                     if ROT {
-                        m = add(m, moment);
+                        m = add(m, oz_m[ix]);
                     }
                 }
 
                 // Integrate (leapfrog). A fixed particle (inverse mass 0,
                 // tests only) is held by its support: its net force is a
                 // reaction, not an imbalance.
-                let inv_m = s.inv_m[l];
+                let inv_m = inv_m_s[ix];
                 if h.measure && inv_m > 0.0 {
                     sums.net_n += norm(f);
                 }
-                let mut v = vi;
+                let mut vn = vi;
                 if LOCAL {
-                    f = local(f, v, h.alpha);
+                    f = local(f, vn, h.alpha);
                 }
-                v = add(v, scale(f, inv_m * h.dt));
-                s.v[l] = v;
-                s.u[l] = add(ui, scale(v, h.dt));
+                vn = add(vn, scale(f, inv_m * h.dt));
+                v[ix] = vn;
+                u[ix] = add(ui, scale(vn, h.dt));
                 if ROT {
-                    let mut w = wi;
+                    let mut wn = wi;
                     if LOCAL {
-                        m = local(m, w, h.alpha);
+                        m = local(m, wn, h.alpha);
                     }
-                    w = add(w, scale(m, s.inv_i[l] * h.dt));
-                    s.w[l] = w;
+                    wn = add(wn, scale(m, inv_i_s[ix] * h.dt));
+                    w[ix] = wn;
                 }
             }
         }
