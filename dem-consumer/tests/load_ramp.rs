@@ -7,7 +7,7 @@ mod common;
 use common::*;
 use dem_consumer::Dem;
 use dem_consumer::relax::{DynamicRelaxation, Relaxation};
-use dem_consumer::vec3::{V3, norm, sub};
+use dem_consumer::vec3::{V3, sub};
 
 /// Relaxes `dem` under its current external forces; returns the number of
 /// bonds broken and whether the frame converged.
@@ -64,15 +64,6 @@ fn a_sudden_load_overshoots_and_a_slow_ramp_does_not() {
     let stretch = |d: &Dem| d.particles.displacement_m[1][0] - d.particles.displacement_m[0][0];
     let (a, b) = (stretch(&ramped), stretch(&strong));
     assert!(a > 0.0 && ((a - b) / b).abs() < 1e-8, "stretch {a} vs {b}");
-}
-
-fn max_rel_diff(a: &[V3], b: &[V3]) -> f64 {
-    let scale = b.iter().map(|&u| norm(u)).fold(0.0, f64::max);
-    a.iter()
-        .zip(b)
-        .map(|(&x, &y)| norm(sub(x, y)))
-        .fold(0.0, f64::max)
-        / scale
 }
 
 #[test]

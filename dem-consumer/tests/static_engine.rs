@@ -8,7 +8,7 @@ use dem_consumer::Dem;
 use dem_consumer::kernel::BreakEvent;
 use dem_consumer::relax::{DynamicRelaxation, RelaxOutcome, Relaxation};
 use dem_consumer::static_relax::{StaticRelaxation, StaticSettings};
-use dem_consumer::vec3::{V3, norm, sub};
+use dem_consumer::vec3::{V3, norm};
 use protocol::{CrackKind, Message};
 
 fn solve_static(
@@ -26,15 +26,6 @@ fn solve_dynamic(dem: &mut Dem, tolerance: f64, max_steps: u64) -> RelaxOutcome 
     dem.external_forces_changed();
     let mut e = DynamicRelaxation::new(tolerance, max_steps, 1, 0);
     e.relax(dem, &mut |_, _, _| panic!("no bond may break here"))
-}
-
-fn max_rel_diff(a: &[V3], b: &[V3]) -> f64 {
-    let scale = b.iter().map(|&v| norm(v)).fold(0.0, f64::max);
-    a.iter()
-        .zip(b)
-        .map(|(&x, &y)| norm(sub(x, y)))
-        .fold(0.0, f64::max)
-        / scale
 }
 
 /// Static vs dynamic on a compressed lattice (every contact closed, bonds

@@ -188,3 +188,14 @@ pub fn run(
 ) -> (Vec<Message>, protocol::RunSummary) {
     run_items(messages.into_iter().map(Ok).collect(), material, threads)
 }
+
+/// Largest |a − b| over all particles, relative to the largest |b|.
+pub fn max_rel_diff(a: &[dem_consumer::vec3::V3], b: &[dem_consumer::vec3::V3]) -> f64 {
+    use dem_consumer::vec3::{norm, sub};
+    let scale = b.iter().map(|&v| norm(v)).fold(0.0, f64::max);
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| norm(sub(x, y)))
+        .fold(0.0, f64::max)
+        / scale
+}
