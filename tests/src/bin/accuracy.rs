@@ -3,7 +3,9 @@
 //! and the error against the most accurate setting of the sweep.
 //!
 //! `cargo run --release -p tests --bin accuracy -- [PX PY PZ]` (default
-//! 10 10 20). Writes `out/accuracy/accuracy.png` and prints the table.
+//! 10 10 20). Writes `out/reproduce/accuracy/accuracy.png` and prints the
+//! table; `ACCURACY_REFERENCE=drying.mcap:run.mcap:wall_s` reuses a
+//! reference row computed before (checked to come from the same recording).
 //!
 //! `… --bin accuracy -- static [PX PY PZ] [--frictionless]`: the static
 //! engine against the dynamic one with step caps 100/500/2000 and a
@@ -297,6 +299,18 @@ fn main() {
         &[],
     ));
 
+    // ACCURACY_REFERENCE="drying.mcap:run.mcap:wall_s" reuses a reference row.
+    let reuse: Option<(String, String, f64)> = std::env::var("ACCURACY_REFERENCE").ok().map(|v| {
+        let parts: Vec<&str> = v.split(':').collect();
+        match parts.as_slice() {
+            [d, r, w] => (
+                d.to_string(),
+                r.to_string(),
+                w.parse().expect("ACCURACY_REFERENCE wall time [s]"),
+            ),
+            _ => panic!("ACCURACY_REFERENCE must be drying.mcap:run.mcap:wall_s, not {v}"),
+        }
+    });
     let mut results: Vec<(Setting, Outcome)> = Vec::new();
     for (i, s) in settings.into_iter().enumerate() {
         let mut scene = vec![lattice_set.clone()];
@@ -314,9 +328,28 @@ fn main() {
             args.push("--set".into());
             args.push(m.clone());
         }
-        let t0 = Instant::now();
-        let (path, _) = consume(&rec, &args, &out).remove(0);
-        let wall = t0.elapsed().as_secs_f64();
+        let (path, wall) = match (i, &reuse) {
+            // The reference is by far the most expensive row (35 min at
+            // 10×10×20): a finished one can be reused, if it was made from
+            // this very recording.
+            (0, Some((drying, run, wall))) => {
+                // Same force frames (the end record's wall times differ).
+                let frames = |p: &Path| {
+                    read_all(p)
+                        .into_iter()
+                        .filter(|m| matches!(m, Message::Forces(_)))
+                        .collect::<Vec<_>>()
+                };
+                let same = frames(Path::new(drying)) == frames(&rec);
+                assert!(same, "{drying} is not this sweep's reference recording");
+                (std::path::PathBuf::from(run), *wall)
+            }
+            _ => {
+                let t0 = Instant::now();
+                let (path, _) = consume(&rec, &args, &out).remove(0);
+                (path, t0.elapsed().as_secs_f64())
+            }
+        };
         eprintln!("  {:<14} {:<44} {:>8.1} s", s.knob, s.label, wall);
         let o = outcome(&path, wall);
         results.push((s, o));
