@@ -132,18 +132,15 @@ impl Simulation {
             FluxChange::Nodes(&self.ends)
         };
         self.regime
-            .rates(&self.net, &self.phase, changed, &mut self.rates);
-        match self.regime.take_failure() {
-            None => Ok(()),
-            Some(reason) => Err(Error::Stalled {
+            .rates(&self.net, &self.phase, changed, &mut self.rates)
+            .map_err(|reason| Error::Stalled {
                 event: self.events,
                 saturation: self.saturation(),
                 reason: format!(
                     "while computing the rates after event {}: {reason}",
                     self.events
                 ),
-            }),
-        }
+            })
     }
 
     /// Makes the vapour field exact where fluxes read it: the unknowns next

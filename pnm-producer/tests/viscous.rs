@@ -133,13 +133,14 @@ fn meniscus_conditions_hold_and_rates_are_unique_at_every_event() {
         let phase = &sim.phase;
         let mut fresh = Viscous::new(&s, net, phase);
         let mut rates = Vec::new();
-        fresh.rates(
-            net,
-            phase,
-            pnm_producer::regime::FluxChange::All,
-            &mut rates,
-        );
-        assert!(fresh.take_failure().is_none());
+        fresh
+            .rates(
+                net,
+                phase,
+                pnm_producer::regime::FluxChange::All,
+                &mut rates,
+            )
+            .expect("a cold-started solve converges");
         let total: f64 = phase
             .menisci
             .as_slice()
@@ -421,15 +422,12 @@ impl Regime for CappedLater {
         phase: &pnm_producer::phase::Phase,
         changed: pnm_producer::regime::FluxChange<'_>,
         out: &mut Vec<(u32, f64)>,
-    ) {
+    ) -> Result<(), String> {
         self.calls += 1;
         if self.calls == 20 {
             self.inner.set_max_iterations(1);
         }
-        self.inner.rates(net, phase, changed, out);
-    }
-    fn take_failure(&mut self) -> Option<String> {
-        self.inner.take_failure()
+        self.inner.rates(net, phase, changed, out)
     }
     fn on_emptied(
         &mut self,

@@ -22,7 +22,7 @@ impl Regime for Immobile {
         phase: &Phase,
         _changed: FluxChange<'_>,
         out: &mut Vec<(u32, f64)>,
-    ) {
+    ) -> Result<(), String> {
         // Every meniscus throat drains, so every one is visited anyway.
         out.clear();
         for &t in phase.meniscus_throats.as_slice() {
@@ -31,6 +31,7 @@ impl Regime for Immobile {
                 out.push((t, q));
             }
         }
+        Ok(())
     }
 
     fn on_emptied(&mut self, _net: &Network, _phase: &Phase, _t: usize, _changed: &Emptied) {}

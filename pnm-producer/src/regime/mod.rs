@@ -36,20 +36,16 @@ pub trait Regime {
     fn name(&self) -> &'static str;
 
     /// Rates of liquid loss [kg/s] per throat (negative = refilling) for the
-    /// current state. The phase fluxes are up to date.
+    /// current state. The phase fluxes are up to date. An error says why no
+    /// rates exist (the viscous meniscus iteration did not converge); the
+    /// event loop stops with it.
     fn rates(
         &mut self,
         net: &Network,
         phase: &Phase,
         changed: FluxChange<'_>,
         out: &mut Vec<(u32, f64)>,
-    );
-
-    /// Why the last [`Regime::rates`] could not produce rates (the viscous
-    /// meniscus iteration did not converge); the event loop stops with it.
-    fn take_failure(&mut self) -> Option<String> {
-        None
-    }
+    ) -> Result<(), String>;
 
     /// Throat `t` emptied; `phase` is already updated, `changed` holds the
     /// nodes that changed state in this emptying.

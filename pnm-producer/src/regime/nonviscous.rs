@@ -135,7 +135,7 @@ impl Regime for Nonviscous {
         phase: &Phase,
         changed: FluxChange<'_>,
         out: &mut Vec<(u32, f64)>,
-    ) {
+    ) -> Result<(), String> {
         match changed {
             FluxChange::Nodes(nodes) if !self.recount && self.deltas < RECOUNT_EVERY => {
                 self.deltas += 1;
@@ -175,6 +175,7 @@ impl Regime for Nonviscous {
                 out.push((t, rate));
             }
         }
+        Ok(())
     }
 
     fn on_emptied(&mut self, net: &Network, phase: &Phase, t: usize, changed: &Emptied) {

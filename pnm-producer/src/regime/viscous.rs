@@ -116,7 +116,6 @@ pub struct Viscous {
     flips: Vec<u32>,
     last_switched: Vec<u32>,
     max_iterations: u32,
-    failure: Option<String>,
     /// Rate evaluations (events + the saturated state) and iterations.
     pub evaluations: u64,
     pub iterations: u64,
@@ -180,7 +179,6 @@ impl Viscous {
             flips: vec![0; net.throat_count],
             last_switched: Vec::new(),
             max_iterations: max_iterations.max(1),
-            failure: None,
             evaluations: 0,
             iterations: 0,
             max_iterations_seen: 0,
@@ -473,17 +471,14 @@ impl Regime for Viscous {
         phase: &Phase,
         _changed: FluxChange<'_>,
         out: &mut Vec<(u32, f64)>,
-    ) {
+    ) -> Result<(), String> {
         let t0 = Instant::now();
-        if let Err(e) = self.evaluate(net, phase, out) {
+        let result = self.evaluate(net, phase, out);
+        if result.is_err() {
             out.clear();
-            self.failure = Some(e);
         }
         self.time_s += t0.elapsed().as_secs_f64();
-    }
-
-    fn take_failure(&mut self) -> Option<String> {
-        self.failure.take()
+        result
     }
 
     fn on_emptied(&mut self, net: &Network, phase: &Phase, t: usize, changed: &Emptied) {
