@@ -205,9 +205,7 @@ impl Engine {
             }
         }
     }
-}
 
-impl Engine {
     /// Engine-specific counters for the run summary (the static engine's
     /// linear algebra; none for the dynamic engine, whose work is in
     /// [`crate::effects`]).

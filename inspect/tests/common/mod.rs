@@ -205,6 +205,21 @@ pub fn bond_particles(bond: usize) -> ([u32; 2], usize) {
     unreachable!("bond {bond}")
 }
 
+/// The drying-curve record of frame `seq`.
+pub fn stats(seq: u64) -> DryingStats {
+    DryingStats {
+        seq,
+        time_s: time(seq),
+        saturation: saturation(seq),
+        evaporation_rate_kg_s: 1e-13 * rate(seq),
+        normalised_rate: rate(seq),
+        cluster_count: 1,
+        surface_wet_fraction: rate(seq),
+        period: period(seq),
+        events: seq * 10,
+    }
+}
+
 /// The producer's side: header, throat geometry, frames, stats, throats, end.
 pub fn producer_messages() -> Vec<Message> {
     let g = throat_geometry();
@@ -235,17 +250,7 @@ pub fn producer_messages() -> Vec<Message> {
             period: period(seq),
             forces,
         }));
-        out.push(Message::Stats(DryingStats {
-            seq,
-            time_s: time(seq),
-            saturation: saturation(seq),
-            evaporation_rate_kg_s: 1e-13 * rate(seq),
-            normalised_rate: rate(seq),
-            cluster_count: 1,
-            surface_wet_fraction: rate(seq),
-            period: period(seq),
-            events: seq * 10,
-        }));
+        out.push(Message::Stats(stats(seq)));
         out.push(Message::Throats(ThroatSaturations {
             seq,
             time_s: time(seq),
@@ -338,17 +343,7 @@ pub fn consumer_messages() -> Vec<Message> {
     let mut first = CrackCounts::default();
     let mut second = CrackCounts::default();
     for seq in 0..FRAMES {
-        out.push(Message::Stats(DryingStats {
-            seq,
-            time_s: time(seq),
-            saturation: saturation(seq),
-            evaporation_rate_kg_s: 1e-13 * rate(seq),
-            normalised_rate: rate(seq),
-            cluster_count: 1,
-            surface_wet_fraction: rate(seq),
-            period: period(seq),
-            events: seq * 10,
-        }));
+        out.push(Message::Stats(stats(seq)));
         let mine: Vec<&BondBreak> = all_breaks.iter().filter(|b| b.frame_seq == seq).collect();
         for b in &mine {
             out.push(Message::BondBreak((*b).clone()));
