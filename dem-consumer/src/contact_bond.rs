@@ -25,7 +25,14 @@ impl ContactBond {
         if tension < self.normal_strength_n && shear < self.shear_strength_n {
             return None;
         }
-        crate::crack::from_ratios(
+        let (normal, shear) = self.ratios(tension, shear);
+        crate::crack::from_ratios(normal, shear)
+    }
+
+    /// Load-to-strength ratios `(−F_n/F_n,max, |F_s|/F_s,max)`.
+    #[inline(always)]
+    pub fn ratios(&self, tension: f64, shear: f64) -> (f64, f64) {
+        (
             tension / self.normal_strength_n,
             shear / self.shear_strength_n,
         )

@@ -109,7 +109,14 @@ impl ParallelBond {
     /// (normal on a tie).
     #[inline(always)]
     pub fn crack(&self, sigma: f64, tau: f64) -> Option<CrackKind> {
-        crate::crack::from_ratios(
+        let (normal, shear) = self.ratios(sigma, tau);
+        crate::crack::from_ratios(normal, shear)
+    }
+
+    /// Stress-to-strength ratios `(σ/σ̄_c, τ/τ̄_c)`.
+    #[inline(always)]
+    pub fn ratios(&self, sigma: f64, tau: f64) -> (f64, f64) {
+        (
             sigma / self.normal_strength_pa,
             tau / self.shear_strength_pa,
         )

@@ -1228,15 +1228,15 @@ impl Solver {
                     continue;
                 }
                 let f = self.pair_forces(dem, d, p);
-                let ratio = if let Some(pb) = self.pb {
+                let (normal, shear) = if let Some(pb) = self.pb {
                     let (s, t) = pb.stresses(f.bond_normal, f.bond_shear, f.bond_moment, AXES[d]);
-                    (s / pb.normal_strength_pa).max(t / pb.shear_strength_pa)
+                    pb.ratios(s, t)
                 } else if let Some(cb) = self.cb {
-                    (-f.contact_normal / cb.normal_strength_n)
-                        .max(norm(f.contact_shear) / cb.shear_strength_n)
+                    cb.ratios(-f.contact_normal, norm(f.contact_shear))
                 } else {
                     continue;
                 };
+                let ratio = normal.max(shear);
                 if ratio >= 1.0 {
                     let id = l.bond_id(d, p).unwrap_or(u32::MAX);
                     let better = match best {
