@@ -208,25 +208,16 @@ fn static_vs_dynamic(lattice: [u32; 3], frictionless: bool) {
 
 fn main() {
     let raw: Vec<String> = std::env::args().skip(1).collect();
-    if raw.first().is_some_and(|a| a == "static") {
-        let v: Vec<u32> = raw.iter().filter_map(|a| a.parse().ok()).collect();
-        let lattice = if v.len() == 3 {
-            [v[0], v[1], v[2]]
-        } else {
-            [10, 10, 20]
-        };
-        static_vs_dynamic(lattice, raw.iter().any(|a| a == "--frictionless"));
-        return;
-    }
-    let args: Vec<u32> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
-    let lattice = if args.len() == 3 {
-        [args[0], args[1], args[2]]
+    let v: Vec<u32> = raw.iter().filter_map(|a| a.parse().ok()).collect();
+    let lattice = if v.len() == 3 {
+        [v[0], v[1], v[2]]
     } else {
         [10, 10, 20]
     };
+    if raw.first().is_some_and(|a| a == "static") {
+        static_vs_dynamic(lattice, raw.iter().any(|a| a == "--frictionless"));
+        return;
+    }
     let dir = case_dir("accuracy");
     let lattice_set = format!(
         "lattice.particles=[{}, {}, {}]",
