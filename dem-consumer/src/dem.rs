@@ -365,4 +365,11 @@ impl Dem {
     pub fn kernel_threads(&self) -> usize {
         self.threads
     }
+
+    /// Lets the kernel evaluate parallel-bond slots four at a time where the
+    /// CPU has AVX2 (the default) or not. Both give bit-identical results;
+    /// the switch exists to test exactly that.
+    pub fn set_simd(&mut self, on: bool) {
+        self.scratch.simd = on;
+    }
 }

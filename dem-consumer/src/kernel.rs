@@ -1,14 +1,16 @@
 //! One explicit DEM step, fused into a single pass over the lattice.
 //!
 //! Bonds live in slots by direction (`j = i + stride`, no index arrays).
-//! The pass walks the particle rows (fixed y and z) in index order. For
-//! each row it first evaluates the row's own slots, one direction at a time
-//! — contact law, friction, contact/parallel bond, viscous damping,
-//! breakage — from the *old* state (the row is integrated after them, the
-//! rows and layers above later); then every particle of the row *gathers*
-//! the outputs of its own slots and of the slots below it (evaluated
-//! earlier in this pass) in a fixed order, applies local damping and is
-//! integrated (leapfrog). Every slot writes only its own state and output.
+//! The pass walks the z-layers in index order. For each layer it first
+//! evaluates the layer's own slots, one direction at a time — contact law,
+//! friction, contact/parallel bond, viscous damping, breakage — from the
+//! *old* state (the layer is integrated after them, the layers above
+//! later); then, row by row, every particle of the layer *gathers* the
+//! outputs of its own slots and of the slots below it (evaluated earlier in
+//! this pass) in a fixed order, applies local damping and is integrated
+//! (leapfrog). Every slot writes only its own state and output.
+//! Parallel-bond slots with rotation run four at a time where the CPU has
+//! AVX2 ([`simd`]), bit-identical to the one-at-a-time code.
 //!
 //! Threads split the lattice into slabs of z-layers. The z-bonds crossing a
 //! slab boundary are evaluated first (one layer of bonds), then every slab
@@ -19,6 +21,9 @@
 //! effects run is chosen by const generics: a disabled effect's code is not
 //! in the instantiated loop. Nothing here allocates (break lists are
 //! reserved up front).
+
+#[cfg(target_arch = "x86_64")]
+mod simd;
 
 use protocol::CrackKind;
 
@@ -98,6 +103,9 @@ pub struct Scratch {
     pub slab_starts: Vec<usize>,
     /// Breaks per slab, and those of the boundary bonds (last entry).
     pub breaks: Vec<Vec<BreakEvent>>,
+    /// Evaluate parallel-bond slots four at a time where the CPU has AVX2
+    /// (bit-identical to the one-at-a-time path; off only to test that).
+    pub simd: bool,
 }
 
 impl Scratch {
@@ -111,6 +119,7 @@ impl Scratch {
             boundary_layers: vec![LayerSums::default(); pz],
             slab_starts,
             breaks: (0..=slabs).map(|_| Vec::with_capacity(nb)).collect(),
+            simd: true,
         }
     }
 }
@@ -154,10 +163,12 @@ struct Hot {
     pb_shear_dt: f64,
     pb_bend_dt: f64,
     pb_twist_minus_bend_dt: f64,
+    #[cfg(target_arch = "x86_64")]
+    lanes: Option<pulp::x86::V3>,
 }
 
 impl Hot {
-    fn new(k: &KernelParams, measure: bool) -> Self {
+    fn new(k: &KernelParams, measure: bool, simd: bool) -> Self {
         let pb = k.parallel.unwrap_or_default();
         let dt = k.time_step_s;
         Self {
@@ -174,6 +185,8 @@ impl Hot {
             cb: k.contact_bond.unwrap_or_default(),
             alpha: k.local_damping,
             measure,
+            #[cfg(target_arch = "x86_64")]
+            lanes: if simd { pulp::x86::V3::try_new() } else { None },
         }
     }
 }
@@ -484,9 +497,36 @@ fn slot_break(d: usize, slot: usize, c: (CrackKind, f64, f64), ui: V3, uj: V3) -
     }
 }
 
+/// One direction's slots over a run, every array sliced to exactly the
+/// run's length (no bounds checks, no lengths kept live).
+struct Run<'a> {
+    ui: &'a [V3],
+    uj: &'a [V3],
+    vi: &'a [V3],
+    vj: &'a [V3],
+    wi: &'a [V3],
+    wj: &'a [V3],
+    intact: &'a mut [bool],
+    contact_shear: &'a mut [V3],
+    bond_shear: &'a mut [V3],
+    bond_moment: &'a mut [V3],
+    force: &'a mut [V3],
+    moment_lower: &'a mut [V3],
+    moment_upper: &'a mut [V3],
+}
+
+/// What a run adds up, in slot order, and where its breaks go.
+struct Acc<'a> {
+    d: usize,
+    /// Slot id of the run's first slot.
+    first: usize,
+    elastic: f64,
+    friction: u64,
+    breaks: &'a mut Vec<BreakEvent>,
+}
+
 /// The slots of one direction whose lower particles are `lo..lo + n`
-/// (upper = lower + `stride`). Every array is sliced to exactly `n` first,
-/// so the loop has no bounds checks and keeps no lengths live.
+/// (upper = lower + `stride`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn dir_run<const MODEL: u8, const ROT: bool, const VISC: bool>(
@@ -504,28 +544,62 @@ fn dir_run<const MODEL: u8, const ROT: bool, const VISC: bool>(
     sums: &mut LayerSums,
 ) {
     let hi = lo + stride;
-    let (ui_s, uj_s) = (&u[lo..lo + n], &u[hi..hi + n]);
-    let (vi_s, vj_s) = (&v[lo..lo + n], &v[hi..hi + n]);
-    let (wi_s, wj_s) = (&w[lo..lo + n], &w[hi..hi + n]);
-    let intact = &mut dm.intact[lo..lo + n];
-    let contact_shear = &mut dm.contact_shear[lo..lo + n];
-    let bond_shear = &mut dm.bond_shear[lo..lo + n];
-    let bond_moment = &mut dm.bond_moment[lo..lo + n];
-    let force = &mut dm.force[lo..lo + n];
-    let moment_lower = &mut dm.moment_lower[lo..lo + n];
-    let moment_upper = &mut dm.moment_upper[lo..lo + n];
+    let mut run = Run {
+        ui: &u[lo..lo + n],
+        uj: &u[hi..hi + n],
+        vi: &v[lo..lo + n],
+        vj: &v[hi..hi + n],
+        wi: &w[lo..lo + n],
+        wj: &w[hi..hi + n],
+        intact: &mut dm.intact[lo..lo + n],
+        contact_shear: &mut dm.contact_shear[lo..lo + n],
+        bond_shear: &mut dm.bond_shear[lo..lo + n],
+        bond_moment: &mut dm.bond_moment[lo..lo + n],
+        force: &mut dm.force[lo..lo + n],
+        moment_lower: &mut dm.moment_lower[lo..lo + n],
+        moment_upper: &mut dm.moment_upper[lo..lo + n],
+    };
     // Same summation order as adding every slot to the layer sum directly.
-    let mut elastic = sums.force_n[d];
-    let mut friction = sums.friction;
+    let mut acc = Acc {
+        d,
+        first: base + lo,
+        elastic: sums.force_n[d],
+        friction: sums.friction,
+        breaks,
+    };
+    #[allow(unused_mut)]
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    if MODEL == MODEL_PARALLEL
+        && ROT
+        && let Some(lanes) = h.lanes
+    {
+        done = simd::parallel_run::<VISC>(lanes, h, &mut run, &mut acc);
+    }
+    scalar_range::<MODEL, ROT, VISC>(h, &mut run, &mut acc, done, n);
+    sums.force_n[d] = acc.elastic;
+    sums.friction = acc.friction;
+}
+
+/// Slots `from..to` of a run, one at a time.
+#[inline(always)]
+fn scalar_range<const MODEL: u8, const ROT: bool, const VISC: bool>(
+    h: &Hot,
+    r: &mut Run<'_>,
+    acc: &mut Acc<'_>,
+    from: usize,
+    to: usize,
+) {
+    let d = acc.d;
     // Geometry of a chunk of slots first, then their forces.
     const CHUNK: usize = 8;
-    let mut start = 0;
-    while start < n {
-        let m = (n - start).min(CHUNK);
+    let mut start = from;
+    while start < to {
+        let m = (to - start).min(CHUNK);
         let mut normal = [[0.0; 3]; CHUNK];
         let mut overlap = [0.0; CHUNK];
         for c in 0..m {
-            (normal[c], overlap[c]) = geometry(h, d, ui_s[start + c], uj_s[start + c]);
+            (normal[c], overlap[c]) = geometry(h, d, r.ui[start + c], r.uj[start + c]);
         }
         for c in 0..m {
             let ix = start + c;
@@ -533,32 +607,31 @@ fn dir_run<const MODEL: u8, const ROT: bool, const VISC: bool>(
                 h,
                 normal[c],
                 overlap[c],
-                vi_s[ix],
-                vj_s[ix],
-                wi_s[ix],
-                wj_s[ix],
+                r.vi[ix],
+                r.vj[ix],
+                r.wi[ix],
+                r.wj[ix],
                 SlotState {
-                    intact: &mut intact[ix],
-                    contact_shear: &mut contact_shear[ix],
-                    bond_shear: &mut bond_shear[ix],
-                    bond_moment: &mut bond_moment[ix],
+                    intact: &mut r.intact[ix],
+                    contact_shear: &mut r.contact_shear[ix],
+                    bond_shear: &mut r.bond_shear[ix],
+                    bond_moment: &mut r.bond_moment[ix],
                 },
             );
             if let Some(cr) = o.crack {
-                breaks.push(slot_break(d, base + lo + ix, cr, ui_s[ix], uj_s[ix]));
+                acc.breaks
+                    .push(slot_break(d, acc.first + ix, cr, r.ui[ix], r.uj[ix]));
             }
-            force[ix] = o.force;
+            r.force[ix] = o.force;
             if ROT {
-                moment_lower[ix] = o.moment_lower;
-                moment_upper[ix] = o.moment_upper;
+                r.moment_lower[ix] = o.moment_lower;
+                r.moment_upper[ix] = o.moment_upper;
             }
-            elastic += o.elastic;
-            friction += o.friction;
+            acc.elastic += o.elastic;
+            acc.friction += o.friction;
         }
         start += m;
     }
-    sums.force_n[d] = elastic;
-    sums.friction = friction;
 }
 
 /// The fused pass over one slab.
@@ -578,15 +651,17 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
         let mut sums = LayerSums::default();
         // z-slots of this layer: computed here, or already (boundary).
         let z_here = k + 1 < dims[2] && (k + 1 < s.k1 || s.z_top.is_none());
+        // The layer's own slots, one direction at a time (small loop
+        // bodies spill less); they read only the old state: the layer is
+        // integrated after them, the layers above later. A direction's
+        // y- and z-slots are one contiguous run over the layer (long runs
+        // keep the 4-lane path busy); an x-run ends with its row.
+        let first = lk * layer;
         for iy in 0..py {
-            let row = lk * layer + iy * px;
-            // The row's own slots, one direction at a time (small loop
-            // bodies spill less); they read only the old state: the row is
-            // integrated after them, the rows above later.
             dir_run::<MODEL, ROT, VISC>(
                 h,
                 0,
-                row,
+                first + iy * px,
                 px - 1,
                 1,
                 s.u,
@@ -597,17 +672,28 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
                 base,
                 &mut sums,
             );
-            if iy + 1 < py {
-                dir_run::<MODEL, ROT, VISC>(
-                    h, 1, row, px, px, s.u, s.v, s.w, &mut s.y, breaks, base, &mut sums,
-                );
-            }
-            if z_here {
-                dir_run::<MODEL, ROT, VISC>(
-                    h, 2, row, px, layer, s.u, s.v, s.w, &mut s.z, breaks, base, &mut sums,
-                );
-            }
-
+        }
+        dir_run::<MODEL, ROT, VISC>(
+            h,
+            1,
+            first,
+            layer - px,
+            px,
+            s.u,
+            s.v,
+            s.w,
+            &mut s.y,
+            breaks,
+            base,
+            &mut sums,
+        );
+        if z_here {
+            dir_run::<MODEL, ROT, VISC>(
+                h, 2, first, layer, layer, s.u, s.v, s.w, &mut s.z, breaks, base, &mut sums,
+            );
+        }
+        for iy in 0..py {
+            let row = first + iy * px;
             // The row's inputs, each sliced to exactly `px` (no bounds
             // checks in the particle loop). Gather order per particle:
             // external; below z, y, x; own x, y, z.
@@ -851,13 +937,14 @@ fn step_generic<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL:
     scratch: &mut Scratch,
     measure: bool,
 ) {
-    let h = Hot::new(k, measure);
+    let h = Hot::new(k, measure, scratch.simd);
     let dims = k.dims;
     let Scratch {
         layers,
         boundary_layers,
         slab_starts: starts,
         breaks,
+        simd: _,
     } = scratch;
     let nslabs = starts.len() - 1;
     let (slab_breaks, boundary_breaks) = breaks.split_at_mut(nslabs);

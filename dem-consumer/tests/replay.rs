@@ -4,6 +4,7 @@
 mod common;
 
 use common::*;
+use dem_consumer::{Dem, Lattice};
 use protocol::{DryingPeriod, ForceUpdate, Message};
 
 fn zero_frames(dims: [u32; 3], n: u64) -> Vec<Message> {
@@ -424,5 +425,57 @@ fn forces_far_above_the_strength_break_everything_and_stay_finite() {
             }
             _ => {}
         }
+    }
+}
+
+#[test]
+fn four_lane_and_scalar_kernels_are_bit_identical() {
+    // Law (determinism): the AVX2 slot path does every lane's arithmetic in
+    // the scalar order, so state and breaks match bit for bit — also
+    // through breaks, contact and friction (surface pulled at 100× the bond
+    // strength), and with 5×5×10's short rows (scalar tails).
+    for dims in [[10, 10, 20], [5, 5, 10]] {
+        let m = source(ALUMINA, &[]).resolve(R, 1e-7).unwrap();
+        let run = |simd: bool| {
+            let mut dem = Dem::new(Lattice::new(dims, R).unwrap(), m.clone(), 1).unwrap();
+            dem.set_simd(simd);
+            let f = capillary_forces(dims, 1e-7, &|_| 1.0);
+            dem.particles.external_force_n.copy_from_slice(&f);
+            dem.external_forces_changed();
+            let mut breaks = Vec::new();
+            let mut sums = Vec::new();
+            for n in 0..2000u64 {
+                sums.push(format!("{:?}", dem.step_with(n % 3 == 0)));
+                breaks.extend(dem.breaks.iter().map(|b| format!("{b:?}")));
+            }
+            let bits =
+                |v: &[[f64; 3]]| -> Vec<u64> { v.iter().flatten().map(|x| x.to_bits()).collect() };
+            let p = &dem.particles;
+            let mut state = vec![
+                bits(&p.displacement_m),
+                bits(&p.velocity_m_s),
+                bits(&p.angular_velocity_rad_s),
+            ];
+            for b in &dem.bonds.dirs {
+                for a in [
+                    &b.contact_shear_n,
+                    &b.bond_shear_n,
+                    &b.bond_moment_nm,
+                    &b.force_n,
+                    &b.moment_lower_nm,
+                    &b.moment_upper_nm,
+                ] {
+                    state.push(bits(a));
+                }
+            }
+            (state, breaks, sums, dem.bonds.intact_count())
+        };
+        let (a, b) = (run(true), run(false));
+        assert!(!a.1.is_empty(), "the test needs breaks ({} intact)", a.3);
+        assert!(a.3 > 0, "and bonds left intact");
+        assert!(
+            a == b,
+            "{dims:?}: the 4-lane path differs from the scalar one"
+        );
     }
 }
