@@ -8,8 +8,16 @@
 //! CPU-time cap, at each size (its events/s beside the nonviscous rows),
 //! with the meniscus iterations per event and the pressure-solver work.
 //!
+//! The approximate local solver (`vapour.solver = "local"`) follows: full
+//! drying of both regimes at its own sizes, with the drying-time difference
+//! against the exact (bordered Cholesky) run of the same size where the
+//! first table has one.
+//!
 //! Environment: `PNM_BENCH_SIZES="5x5x10,10x10x20,20x20x40,25x25x50"`
-//! (default) picks the lattices; `PNM_BENCH_SOLVERS=0` skips the solver
+//! (default; empty skips) picks the lattices of the exact table;
+//! `PNM_BENCH_LOCAL_SIZES="5x5x10,10x10x20,20x20x40,30x30x60,40x40x80"`
+//! (default; empty skips) and `PNM_BENCH_LOCAL_TOLERANCE=1e-6` the local
+//! rows; `PNM_BENCH_SOLVERS=0` skips the solver
 //! comparison; `PNM_BENCH_VISCOUS_SIZES="10x10x20,20x20x40"` (default; empty
 //! skips) and `PNM_BENCH_VISCOUS_CAP_S=300` (CPU seconds per run) the
 //! viscous rows.
@@ -27,6 +35,10 @@ const TABLE_HEADER: &str = "| lattice | regime | throats | events | vapour solve
 
 /// Wall-time cap of one solver-comparison run [s].
 const CAP_S: f64 = 120.0;
+
+const DEFAULT_LOCAL_SIZES: &str = "5x5x10,10x10x20,20x20x40,30x30x60,40x40x80";
+
+const LOCAL_TABLE_HEADER: &str = "| lattice | regime | throats | events | vapour solves | relaxations / solve | wall [s] | CPU [s] | vapour, wall [s] | events/s (CPU) | peak RSS [MiB] | drying time [s] | vs exact |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|";
 
 fn scene(p: [u32; 3], regime: RegimeKind, solver: SolverKind, max_bordered: u32) -> Scene {
     let mut s = Scene::default();
@@ -164,19 +176,22 @@ fn viscous_rows() {
 fn parse_solver(s: &str) -> SolverKind {
     match s {
         "cg" => SolverKind::Cg,
+        "local" => SolverKind::Local,
         "refactor" => SolverKind::CholeskyRefactor,
         _ => SolverKind::Cholesky,
     }
 }
 
-/// Child: one full drying, one result line on stdout.
+/// Child: one full drying, one result line on stdout. Arguments: Px Py Pz
+/// regime solver local_tolerance.
 fn child_full(args: &[String]) {
     let p = [
         args[0].parse().unwrap(),
         args[1].parse().unwrap(),
         args[2].parse().unwrap(),
     ];
-    let s = scene(p, parse_regime(&args[3]), SolverKind::Cholesky, 4096);
+    let mut s = scene(p, parse_regime(&args[3]), parse_solver(&args[4]), 4096);
+    s.vapour.local_correction_tolerance = args[5].parse().unwrap();
     let mut sink = NullSink::default();
     let t0 = Instant::now();
     let cpu0 = cpu_time_s();
@@ -189,8 +204,13 @@ fn child_full(args: &[String]) {
         .find(|e| e.name == "vapour_solve")
         .map_or(0.0, |e| e.time_s);
     let throats = pnm_producer::network::throat_count(p);
+    let relaxations = end
+        .effects
+        .iter()
+        .find(|e| e.name == "vapour_relaxation")
+        .map_or(0, |e| e.work);
     println!(
-        "RESULT {throats} {} {} {wall} {vapour_s} {} {} {} {cpu}",
+        "RESULT {throats} {} {} {wall} {vapour_s} {} {} {} {cpu} {relaxations}",
         end.events,
         end.vapour_solves,
         peak_memory_kib(),
@@ -261,34 +281,30 @@ fn fit_exponent(points: &[(f64, f64)]) -> f64 {
     num / den
 }
 
-fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    if let Some(i) = args.iter().position(|a| a == "--child-full") {
-        return child_full(&args[i + 1..]);
+/// The exact (bordered Cholesky) table; returns the drying time of every
+/// (lattice, regime) it ran.
+fn exact_rows(sizes: &[[u32; 3]]) -> Vec<([u32; 3], &'static str, f64)> {
+    let mut times = Vec::new();
+    if sizes.is_empty() {
+        return times;
     }
-    if let Some(i) = args.iter().position(|a| a == "--child-solver") {
-        return child_solver(&args[i + 1..]);
-    }
-    if let Some(i) = args.iter().position(|a| a == "--child-viscous") {
-        return child_viscous(&args[i + 1..]);
-    }
-    let sizes =
-        parse_sizes(&std::env::var("PNM_BENCH_SIZES").unwrap_or_else(|_| DEFAULT_SIZES.into()));
-
     println!("## Full drying (Cholesky with bordering, frames to a null sink)\n");
     println!("{TABLE_HEADER}");
     for regime in ["nonviscous", "immobile"] {
         let mut points = Vec::new();
-        for p in &sizes {
+        for p in sizes {
             let r = spawn(&[
                 "--child-full".into(),
                 p[0].to_string(),
                 p[1].to_string(),
                 p[2].to_string(),
                 regime.into(),
+                "cholesky".into(),
+                "1e-4".into(),
             ]);
             let (throats, events, solves, wall, vap, rss, t, cpu) =
                 (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[8]);
+            times.push((*p, regime, t));
             println!(
                 "| {}×{}×{} | {regime} | {throats} | {events} | {solves} | {wall:.3} | {cpu:.3} | {vap:.3} | {:.0} | {:.1} | {t:.4} |",
                 p[0],
@@ -311,6 +327,82 @@ fn main() {
             }
         }
     }
+    times
+}
+
+/// The local-solver table: full drying at `PNM_BENCH_LOCAL_SIZES`, the
+/// relative drying-time difference against `exact` where it has the size.
+fn local_rows(exact: &[([u32; 3], &'static str, f64)]) {
+    let sizes = parse_sizes(
+        &std::env::var("PNM_BENCH_LOCAL_SIZES").unwrap_or_else(|_| DEFAULT_LOCAL_SIZES.into()),
+    );
+    if sizes.is_empty() {
+        return;
+    }
+    let tol = std::env::var("PNM_BENCH_LOCAL_TOLERANCE").unwrap_or_else(|_| "1e-6".into());
+    println!(
+        "\n## Full drying, local solver (`vapour.solver = \"local\"`, local_correction_tolerance = {tol})\n"
+    );
+    println!("{LOCAL_TABLE_HEADER}");
+    for regime in ["nonviscous", "immobile"] {
+        let mut points = Vec::new();
+        for p in &sizes {
+            let r = spawn(&[
+                "--child-full".into(),
+                p[0].to_string(),
+                p[1].to_string(),
+                p[2].to_string(),
+                regime.into(),
+                "local".into(),
+                tol.clone(),
+            ]);
+            let (throats, events, solves, wall, vap, rss, t, cpu, relax) =
+                (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[8], r[9]);
+            let versus = exact
+                .iter()
+                .find(|e| e.0 == *p && e.1 == regime)
+                .map_or("–".to_string(), |e| format!("{:+.1e}", (t - e.2) / e.2));
+            println!(
+                "| {}×{}×{} | {regime} | {throats} | {events} | {solves} | {:.1} | {wall:.3} | {cpu:.3} | {vap:.3} | {:.0} | {:.1} | {t:.4} | {versus} |",
+                p[0],
+                p[1],
+                p[2],
+                relax / solves.max(1.0),
+                events / cpu,
+                rss / 1024.0
+            );
+            if throats >= 4000.0 {
+                points.push((throats, cpu));
+            }
+        }
+        if points.len() >= 2 {
+            println!(
+                "\n{regime}, local: CPU time ∝ N^{:.2} in the number of throats N (fit over the sizes with N ≥ 4000)\n",
+                fit_exponent(&points)
+            );
+            if regime == "nonviscous" {
+                println!("{LOCAL_TABLE_HEADER}");
+            }
+        }
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if let Some(i) = args.iter().position(|a| a == "--child-full") {
+        return child_full(&args[i + 1..]);
+    }
+    if let Some(i) = args.iter().position(|a| a == "--child-solver") {
+        return child_solver(&args[i + 1..]);
+    }
+    if let Some(i) = args.iter().position(|a| a == "--child-viscous") {
+        return child_viscous(&args[i + 1..]);
+    }
+    let sizes =
+        parse_sizes(&std::env::var("PNM_BENCH_SIZES").unwrap_or_else(|_| DEFAULT_SIZES.into()));
+
+    let exact = exact_rows(&sizes);
+    local_rows(&exact);
 
     viscous_rows();
 

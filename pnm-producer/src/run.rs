@@ -12,11 +12,12 @@ use crate::error::Error;
 use crate::frames::{ForceTracker, FramePolicy};
 use crate::network::{Network, ThroatAxis};
 use crate::regime::CLUSTER_LABELLING;
-use crate::scene::Scene;
+use crate::scene::{Scene, SolverKind};
 use crate::simulation::Simulation;
 
 /// Names of the drying-side effects reported in `DryingEnd.effects`.
 pub const VAPOUR_SOLVE: &str = "vapour_solve";
+pub const VAPOUR_RELAXATION: &str = "vapour_relaxation";
 pub const FORCE_FRAMES: &str = "force_frames";
 pub const THROAT_FRAMES: &str = "throat_frames";
 
@@ -246,6 +247,14 @@ impl Recorder<'_> {
             work: sim.vapour.solves,
             time_s: sim.vapour.solve_time_s,
         }];
+        // Node relaxations of the local solver; its time is in vapour_solve.
+        let local = self.scene.vapour.solver == SolverKind::Local;
+        effects.push(EffectCounter {
+            name: VAPOUR_RELAXATION.into(),
+            enabled: local,
+            work: if local { sim.vapour.iterations() } else { 0 },
+            time_s: 0.0,
+        });
         let mut regime_effects = sim.regime_effects();
         if !regime_effects.iter().any(|e| e.name == CLUSTER_LABELLING) {
             regime_effects.push(EffectCounter {

@@ -121,6 +121,9 @@ pub enum SolverKind {
     CholeskyRefactor,
     /// Jacobi-preconditioned conjugate gradients warm-started from the last field.
     Cg,
+    /// Approximate: residual push relaxation local to each change, the
+    /// residual kept across events (`vapour.local_correction_tolerance`).
+    Local,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -133,6 +136,10 @@ pub struct Vapour {
     pub max_bordered_nodes: u32,
     /// CG: stop at ‖r‖ ≤ tolerance · ‖b‖.
     pub cg_tolerance: f64,
+    /// Local: after every solve every unknown's residual is at most this
+    /// × its diagonal × u∞, i.e. no node's pending correction exceeds this
+    /// fraction of the far-field potential.
+    pub local_correction_tolerance: f64,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -241,6 +248,7 @@ impl Default for Vapour {
             solver: SolverKind::Cholesky,
             max_bordered_nodes: 4096,
             cg_tolerance: 1e-12,
+            local_correction_tolerance: 1e-6,
         }
     }
 }
@@ -530,6 +538,14 @@ impl Scene {
                 "vapour.cg_tolerance",
                 self.vapour.cg_tolerance.to_string(),
                 "0 < tolerance ≤ 1e-3".into(),
+            );
+        }
+        let lt = self.vapour.local_correction_tolerance;
+        if !(lt >= 1e-12 && lt <= 1e-2) {
+            return bad(
+                "vapour.local_correction_tolerance",
+                lt.to_string(),
+                "1e-12 ≤ tolerance ≤ 1e-2 (pending correction relative to u∞; below 1e-12 the residual updates are at round-off)".into(),
             );
         }
         if self.vapour.max_bordered_nodes > 65_536 {

@@ -14,7 +14,7 @@ use protocol::{DryingPeriod, EffectCounter, PeriodTracker};
 
 use crate::error::Error;
 use crate::network::Network;
-use crate::phase::{Emptied, Phase};
+use crate::phase::{Emptied, NodeState, Phase};
 use crate::regime::{self, FluxChange, Regime};
 use crate::scene::Scene;
 use crate::vapour::VapourField;
@@ -154,6 +154,24 @@ impl Simulation {
             self.stamp_epoch = 1;
         }
         self.rows.clear();
+        // A solver that knows what it changed has `u` valid everywhere:
+        // only menisci next to a changed node can have a new flux, and
+        // finding them from the changes keeps the cost local (a scan of
+        // every meniscus per solve is O(N) per event).
+        if let Some(changed) = self.vapour.changed_nodes() {
+            for &j in changed {
+                for k in self.net.neighbours(j as usize) {
+                    let n = self.net.adj_node[k];
+                    if self.phase.state[n as usize] == NodeState::Meniscus
+                        && self.stamp[n as usize] != self.stamp_epoch
+                    {
+                        self.stamp[n as usize] = self.stamp_epoch;
+                        self.near_solved.push(n);
+                    }
+                }
+            }
+            return;
+        }
         for &n in self.phase.menisci.as_slice() {
             let mut near = false;
             for k in self.net.neighbours(n as usize) {

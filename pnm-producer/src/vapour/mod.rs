@@ -18,6 +18,7 @@
 
 mod cg;
 mod cholesky;
+mod local;
 mod refactor;
 
 use std::time::Instant;
@@ -29,6 +30,7 @@ use crate::scene::{Scene, SolverKind};
 
 pub use cg::CgSolver;
 pub use cholesky::CholeskySolver;
+pub use local::LocalSolver;
 pub use refactor::RefactorSolver;
 
 /// A linear solver for K[U,U] u = b[U] on a growing set U.
@@ -49,9 +51,22 @@ pub trait GrowingSolver {
     fn factorisations(&self) -> u64 {
         0
     }
-    /// Iterations (CG) so far.
+    /// Iterations (CG) or node relaxations (local) so far.
     fn iterations(&self) -> u64 {
         0
+    }
+    /// The nodes whose u changed in the last [`GrowingSolver::grow`], if
+    /// the solver knows them (then `u` is valid everywhere after `grow`
+    /// and only menisci next to these nodes need their flux refreshed);
+    /// `None`: any value may have changed.
+    fn changed_nodes(&self) -> Option<&[u32]> {
+        None
+    }
+    /// Residual bound τ_i [kg/s] an approximate solver guarantees at
+    /// unknown i after every solve (|b − K u|_i ≤ τ_i); `None` for the
+    /// exact solvers.
+    fn threshold(&self, _i: usize) -> Option<f64> {
+        None
     }
 }
 
@@ -92,6 +107,11 @@ impl VapourField {
             )?),
             SolverKind::CholeskyRefactor => Box::new(RefactorSolver::new(net, u_far)?),
             SolverKind::Cg => Box::new(CgSolver::new(net, u_far, scene.vapour.cg_tolerance)),
+            SolverKind::Local => Box::new(LocalSolver::new(
+                net,
+                u_far,
+                scene.vapour.local_correction_tolerance,
+            )),
         };
         let n = net.node_count;
         let mut field = Self {
@@ -209,6 +229,16 @@ impl VapourField {
         self.solver.iterations()
     }
 
+    /// See [`GrowingSolver::changed_nodes`].
+    pub fn changed_nodes(&self) -> Option<&[u32]> {
+        self.solver.changed_nodes()
+    }
+
+    /// See [`GrowingSolver::threshold`].
+    pub fn threshold(&self, i: usize) -> Option<f64> {
+        self.solver.threshold(i)
+    }
+
     /// Net vapour inflow of Eq. 1 at every solved node, with the scale its
     /// round-off is relative to: Σ g (|u_i| + |u_j|). (Deep in a dry
     /// region the fluxes g·(u_j − u_i) can be far below g·|u|, and no
@@ -238,6 +268,14 @@ impl VapourField {
             .filter(|&i| net.far_conductance[i] > 0.0)
             .map(|i| net.far_conductance[i] * (self.u_far - self.u[i]))
             .sum()
+    }
+
+    /// Σ_i |b − K u|_i over the unknowns [kg/s]: a bound on the L1 error
+    /// of the meniscus fluxes, Σ_m |F*_m − F_m| (a unit of residual at an
+    /// unknown reaches the menisci with probability ≤ 1; see `local.rs`);
+    /// round-off for the exact solvers. O(N): for tests and diagnostics.
+    pub fn flux_error_bound(&self, net: &Network) -> f64 {
+        self.residuals(net).iter().map(|e| e.1.abs()).sum()
     }
 }
 
