@@ -18,4 +18,8 @@ pub enum DemError {
     Protocol(#[from] protocol::ProtocolError),
     #[error("{0}")]
     Usage(String),
+    #[error(
+        "interrupted by signal during frame {0} (reported unconverged; the output holds every frame up to it)"
+    )]
+    Interrupted(u64),
 }

@@ -56,7 +56,15 @@ pub struct RelaxOutcome {
     pub kinetic_energy_j: f64,
     pub max_displacement_m: f64,
     pub bonds_broken: u32,
+    /// The frame was cut short by SIGINT/SIGTERM
+    /// ([`protocol::interrupt::requested`]): the state is whatever the
+    /// engine had reached, and the replay stops after reporting it.
+    pub interrupted: bool,
 }
+
+/// Steps of the dynamic engine between two looks at the interrupt flag (an
+/// atomic load: free at this spacing; a frame can run 10⁶ steps).
+const INTERRUPT_POLL_STEPS: u64 = 256;
 
 /// A way of bringing the model to equilibrium under its current external
 /// forces. `on_break(bond id, event, step within the frame)` is called for
@@ -149,7 +157,12 @@ impl Relaxation for DynamicRelaxation {
                 self.ramp_from = vec![[0.0; 3]; target.len()];
             }
         }
+        let mut interrupted = false;
         while steps < self.max_steps {
+            if steps.is_multiple_of(INTERRUPT_POLL_STEPS) && protocol::interrupt::requested() {
+                interrupted = true;
+                break;
+            }
             if steps < ramp {
                 self.ramp_forces(dem, steps + 1, ramp);
             }
@@ -179,6 +192,7 @@ impl Relaxation for DynamicRelaxation {
             kinetic_energy_j: dem.kinetic_energy_j(),
             max_displacement_m: dem.max_displacement_m(),
             bonds_broken: broken,
+            interrupted,
         }
     }
 }

@@ -249,6 +249,10 @@ impl Running {
             max_displacement_m: out.max_displacement_m,
             bonds_broken: out.bonds_broken,
         }))?;
+        if out.interrupted {
+            // Reported above as an unconverged frame; nothing after it runs.
+            return Err(DemError::Interrupted(f.seq));
+        }
         let normal = self.first.normal + self.second.normal;
         let shear = self.first.shear + self.second.shear;
         sink.write(&Message::CrackCounts(FrameCrackCounts {

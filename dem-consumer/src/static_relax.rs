@@ -1377,6 +1377,7 @@ impl Relaxation for StaticRelaxation {
             kinetic_energy_j: 0.0,
             max_displacement_m: dem.max_displacement_m(),
             bonds_broken: 0,
+            interrupted: false,
         };
         if !self
             .state
@@ -1408,6 +1409,7 @@ impl Relaxation for StaticRelaxation {
         let mut steps = 0u64;
         let mut broken = 0u32;
         let mut active_ok;
+        let mut interrupted = false;
         loop {
             active_ok = false;
             // Chatter guard: a flip that returns to a contact state seen
@@ -1421,6 +1423,10 @@ impl Relaxation for StaticRelaxation {
                 pd.flips.fill(0);
             }
             for _ in 0..self.settings.max_active_set_iterations.max(1) {
+                if protocol::interrupt::requested() {
+                    interrupted = true;
+                    break;
+                }
                 if let Err(e) = s.solve_round(dem) {
                     self.last_error = Some(e);
                     let mut out = failed(dem);
@@ -1448,6 +1454,9 @@ impl Relaxation for StaticRelaxation {
                     }
                     seen.push(h);
                 }
+            }
+            if interrupted {
+                break;
             }
             if !settled {
                 // The cap left states updated after the last solve: solve
@@ -1481,6 +1490,7 @@ impl Relaxation for StaticRelaxation {
             kinetic_energy_j: 0.0,
             max_displacement_m: dem.max_displacement_m(),
             bonds_broken: broken,
+            interrupted,
         }
     }
 }

@@ -264,6 +264,62 @@ fn sigint_finalises_the_output_and_exits_nonzero() {
 }
 
 #[test]
+fn sigint_inside_a_long_frame_stops_that_frame_and_finalises() {
+    // A frame that would relax for ~10⁹ steps (tolerance unreachable): the
+    // signal must cut it short, not wait for the frame to end. The frame is
+    // reported unconverged, the output is a complete MCAP and the exit is 130.
+    let inp = tmp("in-long-frame.mcap");
+    write_file(&inp, &input(3));
+    let out = tmp("from-long-frame.mcap");
+    let mut child = Command::new(BIN)
+        .args(["--input", inp.to_str().unwrap(), "--material"])
+        .arg(materials_dir().join("stiff-alumina.toml"))
+        .args(["--set", "relaxation.max_steps=1000000000"])
+        .args(["--set", "relaxation.tolerance=1e-300"])
+        .args(["--out", out.to_str().unwrap(), "--quiet", "--threads", "1"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    // Generous bound (the frame alone would take hours): a stuck frame fails
+    // the test instead of hanging it.
+    let t0 = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed().as_secs() > 60 {
+            child.kill().unwrap();
+            panic!("the interrupted frame did not stop within 60 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let res = read_file(&out);
+    let s = summary(&res);
+    assert!(s.status.contains("interrupted"), "{}", s.status);
+    assert!(s.status.contains("frame 0"), "{}", s.status);
+    assert_eq!(s.frames, 1, "only the interrupted frame ran");
+    let reports: Vec<_> = res
+        .iter()
+        .filter_map(|m| match m {
+            Message::Equilibrium(e) => Some(e.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(reports.len(), 1);
+    assert!(!reports[0].converged && reports[0].steps > 0);
+}
+
+#[test]
 fn usage_errors_are_clear() {
     let inp = tmp("in-usage.mcap");
     write_file(&inp, &input(1));
