@@ -222,6 +222,37 @@ fn truncated_recording_is_processed_finalised_and_reported() {
     assert!(stderr.contains(&s.status), "{stderr}");
 }
 
+/// Sends SIGINT after 1.5 s of work, waits (at most 60 s, so that a run
+/// that ignores the signal fails instead of hanging the test), checks the
+/// exit status 130 and an "interrupted" summary, and returns the output.
+fn interrupt_after_1500_ms(mut child: std::process::Child, out: &Path) -> Vec<Message> {
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let t0 = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed().as_secs() > 60 {
+            child.kill().unwrap();
+            panic!("the interrupted run did not stop within 60 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let res = read_file(out);
+    let s = summary(&res);
+    assert!(s.status.contains("interrupted"), "{}", s.status);
+    res
+}
+
 #[test]
 fn sigint_finalises_the_output_and_exits_nonzero() {
     let msgs = input(3);
@@ -240,23 +271,9 @@ fn sigint_finalises_the_output_and_exits_nonzero() {
         sink.write(m).unwrap();
     }
     // Let it work on what it has, keep the pipe open (a live producer).
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    let st = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let o = child.wait_with_output().unwrap();
+    let res = interrupt_after_1500_ms(child, &out);
     drop(sink);
-    assert_eq!(
-        o.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let res = read_file(&out);
     let s = summary(&res);
-    assert!(s.status.contains("interrupted"), "{}", s.status);
     assert_eq!(
         s.frames, 3,
         "the frames sent before the signal are processed"
@@ -271,7 +288,7 @@ fn sigint_inside_a_long_frame_stops_that_frame_and_finalises() {
     let inp = tmp("in-long-frame.mcap");
     write_file(&inp, &input(3));
     let out = tmp("from-long-frame.mcap");
-    let mut child = Command::new(BIN)
+    let child = Command::new(BIN)
         .args(["--input", inp.to_str().unwrap(), "--material"])
         .arg(materials_dir().join("stiff-alumina.toml"))
         .args(["--set", "relaxation.max_steps=1000000000"])
@@ -280,32 +297,8 @@ fn sigint_inside_a_long_frame_stops_that_frame_and_finalises() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    let st = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
-    // Generous bound (the frame alone would take hours): a stuck frame fails
-    // the test instead of hanging it.
-    let t0 = std::time::Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if t0.elapsed().as_secs() > 60 {
-            child.kill().unwrap();
-            panic!("the interrupted frame did not stop within 60 s");
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    let o = child.wait_with_output().unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let res = read_file(&out);
+    let res = interrupt_after_1500_ms(child, &out);
     let s = summary(&res);
-    assert!(s.status.contains("interrupted"), "{}", s.status);
     assert!(s.status.contains("frame 0"), "{}", s.status);
     assert_eq!(s.frames, 1, "only the interrupted frame ran");
     let reports: Vec<_> = res

@@ -541,7 +541,7 @@ impl Scene {
             );
         }
         let lt = self.vapour.local_correction_tolerance;
-        if !(lt >= 1e-12 && lt <= 1e-2) {
+        if !(1e-12..=1e-2).contains(&lt) {
             return bad(
                 "vapour.local_correction_tolerance",
                 lt.to_string(),
