@@ -281,15 +281,19 @@ fn fit_exponent(points: &[(f64, f64)]) -> f64 {
     num / den
 }
 
-/// The exact (bordered Cholesky) table; returns the drying time of every
-/// (lattice, regime) it ran.
-fn exact_rows(sizes: &[[u32; 3]]) -> Vec<([u32; 3], &'static str, f64)> {
+/// One full-drying table: every size × regime in a child process, one row
+/// each (`row` formats it from the child's figures), then the CPU-time
+/// exponent per regime; returns (lattice, regime, drying time) of every run.
+fn drying_table(
+    header: &str,
+    label: &str,
+    solver: &str,
+    tol: &str,
+    sizes: &[[u32; 3]],
+    row: impl Fn(&[f64], [u32; 3], &str) -> String,
+) -> Vec<([u32; 3], &'static str, f64)> {
     let mut times = Vec::new();
-    if sizes.is_empty() {
-        return times;
-    }
-    println!("## Full drying (Cholesky with bordering, frames to a null sink)\n");
-    println!("{TABLE_HEADER}");
+    println!("{header}");
     for regime in ["nonviscous", "immobile"] {
         let mut points = Vec::new();
         for p in sizes {
@@ -299,35 +303,55 @@ fn exact_rows(sizes: &[[u32; 3]]) -> Vec<([u32; 3], &'static str, f64)> {
                 p[1].to_string(),
                 p[2].to_string(),
                 regime.into(),
-                "cholesky".into(),
-                "1e-4".into(),
+                solver.into(),
+                tol.into(),
             ]);
-            let (throats, events, solves, wall, vap, rss, t, cpu) =
-                (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[8]);
+            let (throats, t, cpu) = (r[0], r[6], r[8]);
             times.push((*p, regime, t));
-            println!(
-                "| {}×{}×{} | {regime} | {throats} | {events} | {solves} | {wall:.3} | {cpu:.3} | {vap:.3} | {:.0} | {:.1} | {t:.4} |",
-                p[0],
-                p[1],
-                p[2],
-                events / cpu,
-                rss / 1024.0
-            );
+            println!("{}", row(&r, *p, regime));
             if throats >= 4000.0 {
                 points.push((throats, cpu));
             }
         }
         if points.len() >= 2 {
             println!(
-                "\n{regime}: CPU time ∝ N^{:.2} in the number of throats N (fit over the sizes with N ≥ 4000)\n",
+                "\n{regime}{label}: CPU time ∝ N^{:.2} in the number of throats N (fit over the sizes with N ≥ 4000)\n",
                 fit_exponent(&points)
             );
             if regime == "nonviscous" {
-                println!("{TABLE_HEADER}");
+                println!("{header}");
             }
         }
     }
     times
+}
+
+/// The exact (bordered Cholesky) table; returns the drying time of every
+/// (lattice, regime) it ran.
+fn exact_rows(sizes: &[[u32; 3]]) -> Vec<([u32; 3], &'static str, f64)> {
+    if sizes.is_empty() {
+        return Vec::new();
+    }
+    println!("## Full drying (Cholesky with bordering, frames to a null sink)\n");
+    drying_table(
+        TABLE_HEADER,
+        "",
+        "cholesky",
+        "1e-4",
+        sizes,
+        |r, p, regime| {
+            let (throats, events, solves, wall, vap, rss, t, cpu) =
+                (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[8]);
+            format!(
+                "| {}×{}×{} | {regime} | {throats} | {events} | {solves} | {wall:.3} | {cpu:.3} | {vap:.3} | {:.0} | {:.1} | {t:.4} |",
+                p[0],
+                p[1],
+                p[2],
+                events / cpu,
+                rss / 1024.0
+            )
+        },
+    )
 }
 
 /// The local-solver table: full drying at `PNM_BENCH_LOCAL_SIZES`, the
@@ -343,26 +367,20 @@ fn local_rows(exact: &[([u32; 3], &'static str, f64)]) {
     println!(
         "\n## Full drying, local solver (`vapour.solver = \"local\"`, local_correction_tolerance = {tol})\n"
     );
-    println!("{LOCAL_TABLE_HEADER}");
-    for regime in ["nonviscous", "immobile"] {
-        let mut points = Vec::new();
-        for p in &sizes {
-            let r = spawn(&[
-                "--child-full".into(),
-                p[0].to_string(),
-                p[1].to_string(),
-                p[2].to_string(),
-                regime.into(),
-                "local".into(),
-                tol.clone(),
-            ]);
+    drying_table(
+        LOCAL_TABLE_HEADER,
+        ", local",
+        "local",
+        &tol,
+        &sizes,
+        |r, p, regime| {
             let (throats, events, solves, wall, vap, rss, t, cpu, relax) =
                 (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[8], r[9]);
             let versus = exact
                 .iter()
-                .find(|e| e.0 == *p && e.1 == regime)
+                .find(|e| e.0 == p && e.1 == regime)
                 .map_or("–".to_string(), |e| format!("{:+.1e}", (t - e.2) / e.2));
-            println!(
+            format!(
                 "| {}×{}×{} | {regime} | {throats} | {events} | {solves} | {:.1} | {wall:.3} | {cpu:.3} | {vap:.3} | {:.0} | {:.1} | {t:.4} | {versus} |",
                 p[0],
                 p[1],
@@ -370,21 +388,9 @@ fn local_rows(exact: &[([u32; 3], &'static str, f64)]) {
                 relax / solves.max(1.0),
                 events / cpu,
                 rss / 1024.0
-            );
-            if throats >= 4000.0 {
-                points.push((throats, cpu));
-            }
-        }
-        if points.len() >= 2 {
-            println!(
-                "\n{regime}, local: CPU time ∝ N^{:.2} in the number of throats N (fit over the sizes with N ≥ 4000)\n",
-                fit_exponent(&points)
-            );
-            if regime == "nonviscous" {
-                println!("{LOCAL_TABLE_HEADER}");
-            }
-        }
-    }
+            )
+        },
+    );
 }
 
 fn main() {
