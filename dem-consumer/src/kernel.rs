@@ -427,6 +427,20 @@ impl<'a> DirMut<'a> {
         )
     }
 
+    /// The slots `lo..lo + n`, every array sliced to exactly `n`.
+    #[inline(always)]
+    fn range(&mut self, lo: usize, n: usize) -> DirMut<'_> {
+        DirMut {
+            intact: &mut self.intact[lo..lo + n],
+            contact_shear: &mut self.contact_shear[lo..lo + n],
+            bond_shear: &mut self.bond_shear[lo..lo + n],
+            bond_moment: &mut self.bond_moment[lo..lo + n],
+            force: &mut self.force[lo..lo + n],
+            moment_lower: &mut self.moment_lower[lo..lo + n],
+            moment_upper: &mut self.moment_upper[lo..lo + n],
+        }
+    }
+
     #[inline(always)]
     fn state(&mut self, s: usize) -> SlotState<'_> {
         SlotState {
@@ -506,13 +520,7 @@ struct Run<'a> {
     vj: &'a [V3],
     wi: &'a [V3],
     wj: &'a [V3],
-    intact: &'a mut [bool],
-    contact_shear: &'a mut [V3],
-    bond_shear: &'a mut [V3],
-    bond_moment: &'a mut [V3],
-    force: &'a mut [V3],
-    moment_lower: &'a mut [V3],
-    moment_upper: &'a mut [V3],
+    slots: DirMut<'a>,
 }
 
 /// What a run adds up, in slot order, and where its breaks go.
@@ -551,13 +559,7 @@ fn dir_run<const MODEL: u8, const ROT: bool, const VISC: bool>(
         vj: &v[hi..hi + n],
         wi: &w[lo..lo + n],
         wj: &w[hi..hi + n],
-        intact: &mut dm.intact[lo..lo + n],
-        contact_shear: &mut dm.contact_shear[lo..lo + n],
-        bond_shear: &mut dm.bond_shear[lo..lo + n],
-        bond_moment: &mut dm.bond_moment[lo..lo + n],
-        force: &mut dm.force[lo..lo + n],
-        moment_lower: &mut dm.moment_lower[lo..lo + n],
-        moment_upper: &mut dm.moment_upper[lo..lo + n],
+        slots: dm.range(lo, n),
     };
     // Same summation order as adding every slot to the layer sum directly.
     let mut acc = Acc {
@@ -611,22 +613,13 @@ fn scalar_range<const MODEL: u8, const ROT: bool, const VISC: bool>(
                 r.vj[ix],
                 r.wi[ix],
                 r.wj[ix],
-                SlotState {
-                    intact: &mut r.intact[ix],
-                    contact_shear: &mut r.contact_shear[ix],
-                    bond_shear: &mut r.bond_shear[ix],
-                    bond_moment: &mut r.bond_moment[ix],
-                },
+                r.slots.state(ix),
             );
             if let Some(cr) = o.crack {
                 acc.breaks
                     .push(slot_break(d, acc.first + ix, cr, r.ui[ix], r.uj[ix]));
             }
-            r.force[ix] = o.force;
-            if ROT {
-                r.moment_lower[ix] = o.moment_lower;
-                r.moment_upper[ix] = o.moment_upper;
-            }
+            r.slots.put::<ROT>(ix, &o);
             acc.elastic += o.elastic;
             acc.friction += o.friction;
         }

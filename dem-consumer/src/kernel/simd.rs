@@ -103,7 +103,7 @@ fn group<const VISC: bool>(
     // Contact spring and Coulomb cap.
     let touching = s.cmp_gt_f64x4(overlap, zero);
     let f_n_on = s.mul_f64x4(k(h.law.normal_stiffness_n_m), overlap);
-    let old_cs = load(s, &r.contact_shear[g.clone()]);
+    let old_cs = load(s, &r.slots.contact_shear[g.clone()]);
     let o = sub3(s, old_cs, scale3(s, n, dot3(s, old_cs, n)));
     let mut f_s_on = sub3(s, o, scale3(s, vs, k(h.law.shear_stiffness_n_m * h.dt)));
     let mut friction = 0;
@@ -126,7 +126,7 @@ fn group<const VISC: bool>(
 
     // Parallel bond.
     let bonded = {
-        let b = &r.intact[g.clone()];
+        let b = &r.slots.intact[g.clone()];
         m64x4(
             m64::new(b[0]),
             m64::new(b[1]),
@@ -136,7 +136,7 @@ fn group<const VISC: bool>(
     };
     let pb = &h.pb;
     let fb_n_on = s.mul_f64x4(k(pb.normal_n_m), overlap);
-    let old_bs = load(s, &r.bond_shear[g.clone()]);
+    let old_bs = load(s, &r.slots.bond_shear[g.clone()]);
     let fb_s_on = sub3(
         s,
         sub3(s, old_bs, scale3(s, n, dot3(s, old_bs, n))),
@@ -144,7 +144,7 @@ fn group<const VISC: bool>(
     );
     let dw = sub3(s, wj, wi);
     let dwn = dot3(s, dw, n);
-    let old_bm = load(s, &r.bond_moment[g.clone()]);
+    let old_bm = load(s, &r.slots.bond_moment[g.clone()]);
     let mb_on = sub3(
         s,
         old_bm,
@@ -219,20 +219,20 @@ fn group<const VISC: bool>(
     let force = add3(s, scale3(s, n, normal_total), shear_total);
     let t = scale3(s, cross3(s, shear_total, n), k(h.r));
 
-    store(s, &mut r.contact_shear[g.clone()], f_s);
+    store(s, &mut r.slots.contact_shear[g.clone()], f_s);
     store(
         s,
-        &mut r.bond_shear[g.clone()],
+        &mut r.slots.bond_shear[g.clone()],
         select3(s, bonded, fb_s_on, old_bs),
     );
     store(
         s,
-        &mut r.bond_moment[g.clone()],
+        &mut r.slots.bond_moment[g.clone()],
         select3(s, bonded, mb_on, old_bm),
     );
-    store(s, &mut r.force[g.clone()], force);
-    store(s, &mut r.moment_lower[g.clone()], sub3(s, t, mb));
-    store(s, &mut r.moment_upper[g], add3(s, t, mb));
+    store(s, &mut r.slots.force[g.clone()], force);
+    store(s, &mut r.slots.moment_lower[g.clone()], sub3(s, t, mb));
+    store(s, &mut r.slots.moment_upper[g], add3(s, t, mb));
     acc.friction += friction;
     true
 }
