@@ -5,7 +5,7 @@
 //! Hand-written rather than faer's `matrix_free` CG: the operator is the
 //! node adjacency itself, and an explicit initial guess is the whole point.
 
-use super::{GrowingSolver, diagonal};
+use super::{GrowingSolver, diagonal, far_field_rhs};
 use crate::error::Error;
 use crate::network::Network;
 
@@ -28,7 +28,7 @@ impl CgSolver {
             tolerance,
             nodes: Vec::new(),
             inv_diag: (0..n).map(|i| 1.0 / diagonal(net, i)).collect(),
-            rhs: (0..n).map(|i| net.far_conductance[i] * u_far).collect(),
+            rhs: far_field_rhs(net, u_far),
             r: vec![0.0; n],
             z: vec![0.0; n],
             p: vec![0.0; n],

@@ -22,7 +22,7 @@ use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{MatMut, Side};
 
-use super::{GrowingSolver, diagonal};
+use super::{GrowingSolver, diagonal, far_field_rhs};
 use crate::error::Error;
 use crate::network::Network;
 
@@ -63,7 +63,7 @@ impl CholeskySolver {
         let n = net.node_count;
         Ok(Self {
             n,
-            rhs: (0..n).map(|i| net.far_conductance[i] * u_far).collect(),
+            rhs: far_field_rhs(net, u_far),
             base_index: vec![NOT_IN; n],
             base_nodes: Vec::new(),
             llt: None,

@@ -34,7 +34,7 @@
 
 use std::collections::VecDeque;
 
-use super::{GrowingSolver, diagonal};
+use super::{GrowingSolver, diagonal, far_field_rhs};
 use crate::error::Error;
 use crate::network::Network;
 
@@ -62,7 +62,7 @@ impl LocalSolver {
         let n = net.node_count;
         let diag: Vec<f64> = (0..n).map(|i| diagonal(net, i)).collect();
         Self {
-            rhs: (0..n).map(|i| net.far_conductance[i] * u_far).collect(),
+            rhs: far_field_rhs(net, u_far),
             threshold: diag.iter().map(|d| tolerance * d * u_far).collect(),
             diag,
             r: vec![0.0; n],

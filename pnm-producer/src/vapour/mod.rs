@@ -287,3 +287,11 @@ pub(crate) fn diagonal(net: &Network, i: usize) -> f64 {
             .map(|k| net.adj_conductance[k])
             .sum::<f64>()
 }
+
+/// The right-hand side b of K u = b at every node: the far field's pull,
+/// far-field conductance × u∞ (zero off the boundary layer's top).
+pub(crate) fn far_field_rhs(net: &Network, u_far: f64) -> Vec<f64> {
+    (0..net.node_count)
+        .map(|i| net.far_conductance[i] * u_far)
+        .collect()
+}

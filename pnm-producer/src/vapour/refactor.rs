@@ -9,7 +9,7 @@ use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{MatMut, Side};
 
-use super::{GrowingSolver, diagonal};
+use super::{GrowingSolver, diagonal, far_field_rhs};
 use crate::error::Error;
 use crate::network::Network;
 
@@ -60,7 +60,7 @@ impl RefactorSolver {
             adj_pos,
             diag_pos,
             symbolic,
-            rhs: (0..n).map(|i| net.far_conductance[i] * u_far).collect(),
+            rhs: far_field_rhs(net, u_far),
             factorisations: 0,
         })
     }
