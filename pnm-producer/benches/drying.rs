@@ -16,7 +16,7 @@
 //! Environment: `PNM_BENCH_SIZES="5x5x10,10x10x20,20x20x40,25x25x50"`
 //! (default; empty skips) picks the lattices of the exact table;
 //! `PNM_BENCH_LOCAL_SIZES="5x5x10,10x10x20,20x20x40,30x30x60,40x40x80"`
-//! (default; empty skips) and `PNM_BENCH_LOCAL_TOLERANCE=1e-6` the local
+//! (default; empty skips) and `PNM_BENCH_LOCAL_TOLERANCE=1e-5` the local
 //! rows; `PNM_BENCH_SOLVERS=0` skips the solver
 //! comparison; `PNM_BENCH_VISCOUS_SIZES="10x10x20,20x20x40"` (default; empty
 //! skips) and `PNM_BENCH_VISCOUS_CAP_S=300` (CPU seconds per run) the
@@ -363,7 +363,7 @@ fn local_rows(exact: &[([u32; 3], &'static str, f64)]) {
     if sizes.is_empty() {
         return;
     }
-    let tol = std::env::var("PNM_BENCH_LOCAL_TOLERANCE").unwrap_or_else(|_| "1e-6".into());
+    let tol = std::env::var("PNM_BENCH_LOCAL_TOLERANCE").unwrap_or_else(|_| "1e-5".into());
     println!(
         "\n## Full drying, local solver (`vapour.solver = \"local\"`, local_correction_tolerance = {tol})\n"
     );

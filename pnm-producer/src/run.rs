@@ -248,7 +248,7 @@ impl Recorder<'_> {
             time_s: sim.vapour.solve_time_s,
         }];
         // Node relaxations of the local solver; its time is in vapour_solve.
-        let local = self.scene.vapour.solver == SolverKind::Local;
+        let local = sim.vapour.kind == SolverKind::Local;
         effects.push(EffectCounter {
             name: VAPOUR_RELAXATION.into(),
             enabled: local,

@@ -115,6 +115,9 @@ pub struct Liquid {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SolverKind {
+    /// `Cholesky` below [`SolverKind::AUTO_LOCAL_MIN_THROATS`] throats,
+    /// `Local` from there on (where it is the faster of the two).
+    Auto,
     /// Sparse Cholesky (faer), bordered between refactorisations.
     Cholesky,
     /// Sparse Cholesky refactorised at every solve on one cached pattern.
@@ -124,6 +127,22 @@ pub enum SolverKind {
     /// Approximate: residual push relaxation local to each change, the
     /// residual kept across events (`vapour.local_correction_tolerance`).
     Local,
+}
+
+impl SolverKind {
+    /// Network size [throats] from which `Auto` picks the local solver:
+    /// the measured crossover of their CPU times at the default tolerance
+    /// (README, "Benchmark").
+    pub const AUTO_LOCAL_MIN_THROATS: usize = 60_000;
+
+    /// The solver that runs on a network of `throats` throats.
+    pub fn resolve(self, throats: usize) -> SolverKind {
+        match self {
+            SolverKind::Auto if throats >= Self::AUTO_LOCAL_MIN_THROATS => SolverKind::Local,
+            SolverKind::Auto => SolverKind::Cholesky,
+            other => other,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -245,10 +264,10 @@ impl Default for Liquid {
 impl Default for Vapour {
     fn default() -> Self {
         Self {
-            solver: SolverKind::Cholesky,
+            solver: SolverKind::Auto,
             max_bordered_nodes: 4096,
             cg_tolerance: 1e-12,
-            local_correction_tolerance: 1e-6,
+            local_correction_tolerance: 1e-5,
         }
     }
 }

@@ -36,6 +36,10 @@ pub struct Simulation {
     /// Throats that emptied in the last step.
     emptied: Vec<u32>,
     rate_kg_s: f64,
+    /// s = 1 + C/F: the approximate solver's first-order estimate C of the
+    /// meniscus flux its residual has not delivered yet, relative to the
+    /// meniscus flux F it does deliver (1 for exact solvers).
+    flux_scale: f64,
     initial_rate_kg_s: f64,
     time_s: f64,
     events: u64,
@@ -79,6 +83,7 @@ impl Simulation {
             touched: Vec::new(),
             emptied: Vec::new(),
             rate_kg_s: 0.0,
+            flux_scale: 1.0,
             initial_rate_kg_s: 0.0,
             time_s: 0.0,
             events: 0,
@@ -119,13 +124,22 @@ impl Simulation {
             return Ok(());
         }
         self.ends.extend_from_slice(&self.near_solved);
-        self.rate_kg_s = self.phase.refresh_fluxes(
+        let meniscus_flux = self.phase.refresh_fluxes(
             &self.net,
             &self.vapour.u,
             self.vapour.u_far,
             first,
             &self.ends,
         );
+        self.flux_scale = if self.regime.rates_scale_with_fluxes() && meniscus_flux > 0.0 {
+            // A correction beyond ±50 % means the tolerance is far too
+            // loose for a first-order estimate; bound it rather than let
+            // time run backwards.
+            (1.0 + self.vapour.pending_meniscus_flux() / meniscus_flux).clamp(0.5, 2.0)
+        } else {
+            1.0
+        };
+        self.rate_kg_s = meniscus_flux * self.flux_scale;
         let changed = if first {
             FluxChange::All
         } else {
@@ -246,7 +260,10 @@ impl Simulation {
             }
         }
         self.remaining_kg -= lost;
-        self.time_s += dt;
+        // Every rate is short by the same factor s to first order, so the
+        // order of events is unchanged and only time stretches: the step's
+        // liquid leaves at s × the applied rates, i.e. in dt / s.
+        self.time_s += dt / self.flux_scale;
         self.events += 1;
         self.emptied.sort_unstable();
         self.newly_dry.clear();

@@ -36,7 +36,11 @@ fn meniscus_fluxes(net: &Network, phase: &mut Phase, v: &VapourField) -> Vec<f64
 /// tol·K_ii·u∞ (the residual recomputed from u, not the solver's own
 /// copy), pockets and liquid stay at u = 0, and the meniscus fluxes are
 /// within the a-posteriori bound Σ_m |F*_m − F_m| ≤ Σ_i |r_i| of the exact
-/// (Cholesky) ones. Random emptying orders make pockets, joins and splits.
+/// (Cholesky) ones. The solver's running C equals Σ_i (1 − u_i/u∞) r_i
+/// recomputed from u, and the corrected total F + C is second-order
+/// accurate: off by at most twice the square of the uncorrected relative
+/// error (measured ≈ 1×), and by under a tenth of it. Random emptying
+/// orders make pockets, joins and splits.
 #[test]
 fn residual_invariant_holds_after_every_solve() {
     for (seed, p, tol) in [
@@ -59,6 +63,7 @@ fn residual_invariant_holds_after_every_solve() {
         }
         let mut ch = Emptied::default();
         let (mut solves, mut worst_ratio) = (0, 0.0f64);
+        let (mut raw_error, mut corrected_error) = (0.0, 0.0);
         for &t in &order {
             ch.clear();
             phase.empty_throat(&net, t, &mut ch);
@@ -81,6 +86,17 @@ fn residual_invariant_holds_after_every_solve() {
                     assert_eq!(v.u[n], 0.0);
                 }
             }
+            let residuals = v.residuals(&net);
+            let fresh: f64 = residuals
+                .iter()
+                .map(|&(i, r, _)| (1.0 - v.u[i] / v.u_far) * r)
+                .sum();
+            let abs_sum: f64 = residuals.iter().map(|e| e.1.abs()).sum();
+            assert!(
+                (v.pending_meniscus_flux() - fresh).abs() <= 1e-9 * abs_sum + 1e-30,
+                "seed {seed}: running C {:e} vs recomputed {fresh:e}",
+                v.pending_meniscus_flux()
+            );
             if phase.liquid_throats > 0 {
                 exact.fill(None);
                 let bound = v.flux_error_bound(&net);
@@ -92,10 +108,22 @@ fn residual_invariant_holds_after_every_solve() {
                     l1 <= bound + 1e-12 * total,
                     "seed {seed}: flux L1 error {l1:e} above the bound {bound:e}"
                 );
+                let local_total: f64 = fa.iter().sum();
+                raw_error += (total - local_total).abs() / total;
+                corrected_error += (total - local_total - fresh).abs() / total;
             }
         }
         assert!(solves > 20);
-        println!("seed {seed} tol {tol:e}: {solves} solves, worst |r|/τ = {worst_ratio:.3}");
+        println!(
+            "seed {seed} tol {tol:e}: {solves} solves, worst |r|/τ = {worst_ratio:.3}, mean relative total-flux error {:.2e} raw, {:.2e} corrected",
+            raw_error / solves as f64,
+            corrected_error / solves as f64
+        );
+        let (raw, corrected) = (raw_error / solves as f64, corrected_error / solves as f64);
+        assert!(
+            corrected <= 0.1 * raw && corrected <= 2.0 * raw * raw + 1e-12,
+            "seed {seed}: corrected total-flux error {corrected:e} is not second order in the raw {raw:e}"
+        );
     }
 }
 
@@ -124,13 +152,15 @@ fn saturation_at(curve: &[(f64, f64)], t: f64) -> f64 {
     }
 }
 
-/// Law: tolerance → 0 converges to the exact solver. At 10×10×20, both
-/// regimes, against the bordered Cholesky: the relative drying-time
+/// Law: tolerance → 0 converges to the exact solver, at second order in
+/// the drying time (the total-flux correction, `local.rs`). At 10×10×20,
+/// both regimes, against the bordered Cholesky: the relative drying-time
 /// difference, the largest saturation difference of the drying curves on a
 /// 200-point time grid, and the fraction of throats emptied at a different
-/// position of the invasion order all shrink with the tolerance, and at
-/// 1e-5 are below 5e-3, 5e-3 and 50 %. (1e-6, the default, is measured by
-/// the benchmark: it takes ~10 s here.) Measured values: README, "Vapour solver".
+/// position of the invasion order all shrink with the tolerance; from 1e-4
+/// to 1e-5 the drying-time error falls by more than 30× (first order would
+/// be 10×; measured ≈ 100×), and at 1e-5 the three are below 1e-4, 1e-4 and
+/// 5 %. Measured values: README, "Vapour solver".
 #[test]
 fn small_tolerance_converges_to_the_exact_solver() {
     for regime in [RegimeKind::Nonviscous, RegimeKind::Immobile] {
@@ -157,13 +187,18 @@ fn small_tolerance_converges_to_the_exact_solver() {
                 dt < last.0 * 1.2 + 1e-6 && ds < last.1 * 1.2 + 1e-6,
                 "{regime:?} tol {tol:e}: error grew"
             );
-            last = (dt, ds);
             if tol == 1e-5 {
                 assert!(
-                    dt < 5e-3 && ds < 5e-3 && moved < 0.5,
+                    dt * 30.0 < last.0,
+                    "{regime:?}: drying-time error {:e} → {dt:e} is not second order",
+                    last.0
+                );
+                assert!(
+                    dt < 1e-4 && ds < 1e-4 && moved < 0.05,
                     "{regime:?}: {dt:e} {ds:e} {moved}"
                 );
             }
+            last = (dt, ds);
         }
     }
 }
@@ -194,7 +229,8 @@ fn mass_balance_at_every_frame_with_the_local_solver() {
 }
 
 /// Law: a fully wet surface evaporates at the 1-D boundary-layer rate, to
-/// within the solver's own a-posteriori bound Σ|r| (and so to ~tol).
+/// within the solver's own a-posteriori bound Σ|r| (and so to ~tol), and
+/// with the total-flux correction C to a tenth of that error or better.
 #[test]
 fn wet_surface_matches_the_boundary_layer_rate_to_the_tolerance() {
     for (p, b, rh, tol) in [
@@ -221,9 +257,14 @@ fn wet_surface_matches_the_boundary_layer_rate_to_the_tolerance() {
                 .ln();
         let bound = v.flux_error_bound(&net);
         let rel = (rate - expect).abs() / expect;
+        let corrected = (rate + v.pending_meniscus_flux() - expect).abs() / expect;
         println!(
-            "{p:?} tol {tol:e}: relative error {rel:.2e}, bound {:.2e}",
+            "{p:?} tol {tol:e}: relative error {rel:.2e}, bound {:.2e}, corrected {corrected:.2e}",
             bound / expect
+        );
+        assert!(
+            corrected <= 0.1 * rel + 1e-12,
+            "{p:?}: corrected {corrected:e}"
         );
         assert!(
             (rate - expect).abs() <= bound + 1e-9 * expect,
@@ -262,4 +303,30 @@ fn bad_local_tolerance_is_refused_naming_the_key() {
     }
     let ok = Scene::load(None, &["vapour.solver=local".into()]).unwrap();
     assert_eq!(ok.vapour.solver, SolverKind::Local);
+}
+
+/// `vapour.solver = "auto"` (the default) runs the exact bordered Cholesky
+/// below 60 000 throats and the local solver from there on; an explicit
+/// choice is kept at any size. 24×24×48 has 72 427 throats, 5×5×10 has 360.
+#[test]
+fn auto_solver_picks_by_network_size() {
+    let n = SolverKind::AUTO_LOCAL_MIN_THROATS;
+    assert_eq!(SolverKind::Auto.resolve(n - 1), SolverKind::Cholesky);
+    assert_eq!(SolverKind::Auto.resolve(n), SolverKind::Local);
+    for k in [SolverKind::Cholesky, SolverKind::Cg, SolverKind::Local] {
+        assert_eq!(k.resolve(n), k);
+        assert_eq!(k.resolve(10), k);
+    }
+    assert_eq!(Scene::default().vapour.solver, SolverKind::Auto);
+    for (p, expect) in [
+        ([5, 5, 10], SolverKind::Cholesky),
+        ([24, 24, 48], SolverKind::Local),
+    ] {
+        let mut s = Scene::default();
+        s.lattice.particles = p;
+        let net = Network::build(&s).unwrap();
+        let phase = Phase::saturated(&net, s.water.density_kg_m3);
+        let v = VapourField::new(&net, &s, &phase).unwrap();
+        assert_eq!(v.kind, expect, "{p:?}: {} throats", net.throat_count);
+    }
 }

@@ -54,6 +54,15 @@ pub trait Regime {
     /// Throat `t` filled up completely (only regimes with negative rates).
     fn on_refilled(&mut self, _net: &Network, _phase: &Phase, _t: usize) {}
 
+    /// Whether every rate is a sum of meniscus flux shares, so that scaling
+    /// all fluxes by s scales all rates by s (true for the nonviscous and
+    /// immobile regimes; the viscous liquid flow is not proportional to
+    /// evaporation). The event loop applies an approximate solver's
+    /// total-flux correction through this (see `Simulation::step`).
+    fn rates_scale_with_fluxes(&self) -> bool {
+        true
+    }
+
     /// Liquid clusters, if the regime labels them (0 otherwise).
     fn cluster_count(&self) -> u32;
 

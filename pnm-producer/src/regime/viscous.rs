@@ -486,6 +486,10 @@ impl Regime for Viscous {
         self.moving[t] = false;
     }
 
+    fn rates_scale_with_fluxes(&self) -> bool {
+        false
+    }
+
     fn cluster_count(&self) -> u32 {
         self.clusters.count()
     }

@@ -25,6 +25,21 @@
 //! ([`super::VapourField::flux_error_bound`]); it is a bound, typically far
 //! above the actual error (the tests report both).
 //!
+//! Correction of the total: summed over the menisci, Σ_m h_i^m = 1 − h_i^far
+//! where h_i^far, the probability of reaching the far field first, is
+//! exactly u*_i/u∞ (both are harmonic with 0 at the menisci and 1 resp. u∞
+//! at the far field). So the total meniscus flux is short by exactly
+//!
+//! ```text
+//! F* − F = Σ_i (1 − u*_i/u∞) r_i  ≈  C = Σ_i (1 − u_i/u∞) r_i,
+//! ```
+//!
+//! whose own error, Σ_i (u_i − u*_i) r_i / u∞, is a product of two
+//! tolerance-sized quantities: second order. The solver keeps Σ r_i and
+//! Σ u_i r_i up to date in every update (O(1) extra per touched entry), and
+//! the event loop stretches time by 1 + C/F (`Simulation::step`). Measured
+//! at 10×10×20 (tol 1e-5): drying-time error 2·10⁻³ without, 1·10⁻⁵ with.
+//!
 //! Work: each event's new residual (the flux the node carried as a
 //! meniscus) is spread until every node is below τ; the number of
 //! relaxations depends on the tolerance and on the local geometry (the
@@ -55,7 +70,19 @@ pub struct LocalSolver {
     changed: Vec<u32>,
     changed_mark: Vec<bool>,
     relaxations: u64,
+    /// Σ r_i over the unknowns [kg/s], updated with every change of r.
+    sum_r: f64,
+    /// Σ u_i r_i over the unknowns [kg/s], updated with every change of u or r.
+    sum_ur: f64,
+    u_far: f64,
+    /// Relaxations since the two sums were last recomputed from scratch.
+    since_resum: u64,
 }
+
+/// The two running sums are recomputed (O(N)) after this many relaxations
+/// per node, so their round-off cannot build up over 10⁹ updates; the
+/// amortised cost is under 1/16 of a relaxation each.
+const RESUM_RELAXATIONS_PER_NODE: u64 = 16;
 
 impl LocalSolver {
     pub fn new(net: &Network, u_far: f64, tolerance: f64) -> Self {
@@ -71,7 +98,18 @@ impl LocalSolver {
             changed: Vec::new(),
             changed_mark: vec![false; n],
             relaxations: 0,
+            sum_r: 0.0,
+            sum_ur: 0.0,
+            u_far,
+            since_resum: 0,
         }
+    }
+
+    fn resum(&mut self, u: &[f64]) {
+        // r and u vanish off the unknowns, so all nodes can be summed.
+        self.sum_r = self.r.iter().sum();
+        self.sum_ur = self.r.iter().zip(u).map(|(r, u)| r * u).sum();
+        self.since_resum = 0;
     }
 
     fn enqueue(&mut self, i: usize) {
@@ -102,6 +140,7 @@ impl GrowingSolver for LocalSolver {
                 r += net.adj_conductance[k] * u[net.adj_node[k] as usize];
             }
             self.r[v] = r;
+            self.sum_r += r;
         }
         for &v in new {
             self.enqueue(v as usize);
@@ -111,8 +150,11 @@ impl GrowingSolver for LocalSolver {
             self.queued[i] = false;
             let ri = self.r[i];
             let delta = OMEGA * ri / self.diag[i];
+            let ri_new = (1.0 - OMEGA) * ri;
+            self.sum_r += ri_new - ri;
+            self.sum_ur += (u[i] + delta) * ri_new - u[i] * ri;
             u[i] += delta;
-            self.r[i] = (1.0 - OMEGA) * ri;
+            self.r[i] = ri_new;
             if !self.changed_mark[i] {
                 self.changed_mark[i] = true;
                 self.changed.push(i as u32);
@@ -120,13 +162,20 @@ impl GrowingSolver for LocalSolver {
             for k in net.neighbours(i) {
                 let j = net.adj_node[k] as usize;
                 if active[j] {
-                    self.r[j] += net.adj_conductance[k] * delta;
+                    let dr = net.adj_conductance[k] * delta;
+                    self.sum_r += dr;
+                    self.sum_ur += u[j] * dr;
+                    self.r[j] += dr;
                     self.enqueue(j);
                 }
             }
             // Over-relaxation can leave i above its threshold again.
             self.enqueue(i);
             self.relaxations += 1;
+            self.since_resum += 1;
+        }
+        if self.since_resum > RESUM_RELAXATIONS_PER_NODE * self.r.len() as u64 {
+            self.resum(u);
         }
         Ok(())
     }
@@ -137,6 +186,10 @@ impl GrowingSolver for LocalSolver {
 
     fn iterations(&self) -> u64 {
         self.relaxations
+    }
+
+    fn pending_meniscus_flux(&self) -> f64 {
+        self.sum_r - self.sum_ur / self.u_far
     }
 
     fn threshold(&self, i: usize) -> Option<f64> {

@@ -68,6 +68,12 @@ pub trait GrowingSolver {
     fn threshold(&self, _i: usize) -> Option<f64> {
         None
     }
+    /// First-order estimate C of the total meniscus flux the residual has
+    /// not delivered yet [kg/s] (exact F* − F up to a term quadratic in the
+    /// residual; see `local.rs`); 0 for the exact solvers.
+    fn pending_meniscus_flux(&self) -> f64 {
+        0.0
+    }
 }
 
 /// The vapour field and the bookkeeping of which dry nodes are solved.
@@ -87,6 +93,8 @@ pub struct VapourField {
     /// Per root of a pocket (not reaching the far field): its nodes.
     members: Vec<Vec<u32>>,
     solver: Box<dyn GrowingSolver>,
+    /// The solver that runs (`Auto` resolved for this network).
+    pub kind: SolverKind,
     pub solves: u64,
     pub solve_time_s: f64,
     scratch: Vec<u32>,
@@ -99,7 +107,8 @@ impl VapourField {
         let u_far = ((p_g - scene.far_field_vapour_pressure_pa())
             / (p_g - scene.water.saturation_vapour_pressure_pa))
             .ln();
-        let solver: Box<dyn GrowingSolver> = match scene.vapour.solver {
+        let kind = scene.vapour.solver.resolve(net.throat_count);
+        let solver: Box<dyn GrowingSolver> = match kind {
             SolverKind::Cholesky => Box::new(CholeskySolver::new(
                 net,
                 u_far,
@@ -112,6 +121,7 @@ impl VapourField {
                 u_far,
                 scene.vapour.local_correction_tolerance,
             )),
+            SolverKind::Auto => unreachable!("resolve() never returns Auto"),
         };
         let n = net.node_count;
         let mut field = Self {
@@ -125,6 +135,7 @@ impl VapourField {
             reaches_far: net.far_conductance.iter().map(|&g| g > 0.0).collect(),
             members: vec![Vec::new(); n],
             solver,
+            kind,
             solves: 0,
             solve_time_s: 0.0,
             scratch: Vec::new(),
@@ -232,6 +243,11 @@ impl VapourField {
     /// See [`GrowingSolver::changed_nodes`].
     pub fn changed_nodes(&self) -> Option<&[u32]> {
         self.solver.changed_nodes()
+    }
+
+    /// See [`GrowingSolver::pending_meniscus_flux`].
+    pub fn pending_meniscus_flux(&self) -> f64 {
+        self.solver.pending_meniscus_flux()
     }
 
     /// See [`GrowingSolver::threshold`].
