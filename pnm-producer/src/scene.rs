@@ -133,7 +133,7 @@ impl SolverKind {
     /// Network size [throats] from which `Auto` picks the local solver:
     /// the measured crossover of their CPU times at the default tolerance
     /// (README, "Benchmark").
-    pub const AUTO_LOCAL_MIN_THROATS: usize = 60_000;
+    pub const AUTO_LOCAL_MIN_THROATS: usize = 80_000;
 
     /// The solver that runs on a network of `throats` throats.
     pub fn resolve(self, throats: usize) -> SolverKind {

@@ -306,8 +306,8 @@ fn bad_local_tolerance_is_refused_naming_the_key() {
 }
 
 /// `vapour.solver = "auto"` (the default) runs the exact bordered Cholesky
-/// below 60 000 throats and the local solver from there on; an explicit
-/// choice is kept at any size. 24×24×48 has 72 427 throats, 5×5×10 has 360.
+/// below 80 000 throats and the local solver from there on; an explicit
+/// choice is kept at any size. 26×26×52 has 93 075 throats, 5×5×10 has 360.
 #[test]
 fn auto_solver_picks_by_network_size() {
     let n = SolverKind::AUTO_LOCAL_MIN_THROATS;
@@ -320,7 +320,7 @@ fn auto_solver_picks_by_network_size() {
     assert_eq!(Scene::default().vapour.solver, SolverKind::Auto);
     for (p, expect) in [
         ([5, 5, 10], SolverKind::Cholesky),
-        ([24, 24, 48], SolverKind::Local),
+        ([26, 26, 52], SolverKind::Local),
     ] {
         let mut s = Scene::default();
         s.lattice.particles = p;
