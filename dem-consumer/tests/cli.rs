@@ -313,6 +313,48 @@ fn sigint_inside_a_long_frame_stops_that_frame_and_finalises() {
 }
 
 #[test]
+fn sigint_inside_a_long_static_frame_stops_that_frame_and_finalises() {
+    // The static engine polls the flag every active-set iteration. Frame 0
+    // of a 10×10×20 drying with Table 1's friction takes far longer than
+    // the 1.5 s before the signal (tens of seconds measured: its slip
+    // iteration runs to the active-set cap); the run must stop inside it.
+    let dims = [10usize, 10, 20];
+    let f = 1e-8;
+    let mut msgs = vec![Message::Header(header([10, 10, 20], f))];
+    msgs.extend(synthetic_drying(dims, f, 3));
+    let inp = tmp("in-long-static-frame.mcap");
+    write_file(&inp, &msgs);
+    let out = tmp("from-long-static-frame.mcap");
+    let child = Command::new(BIN)
+        .args(["--input", inp.to_str().unwrap(), "--material"])
+        .arg(materials_dir().join("stiff-alumina.toml"))
+        .args(["--set", "relaxation.engine=static"])
+        .args(["--out", out.to_str().unwrap(), "--quiet", "--threads", "1"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let res = interrupt_after_1500_ms(child, &out);
+    let s = summary(&res);
+    assert!(
+        s.frames < 3,
+        "the run went on after the signal: {}",
+        s.status
+    );
+    let last = res
+        .iter()
+        .filter_map(|m| match m {
+            Message::Equilibrium(e) => Some(e.clone()),
+            _ => None,
+        })
+        .last()
+        .expect("the interrupted frame is reported");
+    assert!(
+        !last.converged,
+        "the interrupted frame is reported unconverged"
+    );
+}
+
+#[test]
 fn usage_errors_are_clear() {
     let inp = tmp("in-usage.mcap");
     write_file(&inp, &input(1));
