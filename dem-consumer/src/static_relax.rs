@@ -86,8 +86,11 @@
 // blocks) at once; iterator chains would hide which DOF is which.
 #![allow(clippy::needless_range_loop)]
 
+mod active_set;
 mod factor;
 mod pcg;
+mod rigid_modes;
+mod stiffness;
 
 use factor::Factor;
 
@@ -500,45 +503,6 @@ impl Solver {
         c[d] + 1 < self.dims[d]
     }
 
-    /// Stiffness-state code of pair `(d, p)` given the intact flag.
-    fn code(&self, d: usize, p: usize, intact: bool) -> u8 {
-        let pd = &self.pairs[d];
-        let mut c = 0;
-        let cb_holds = self.cb.is_some() && intact;
-        if cb_holds {
-            c |= CODE_NORMAL | CODE_SHEAR;
-        } else if pd.closed[p] {
-            c |= CODE_NORMAL;
-            // A slipping contact has no shear stiffness: its force μ F_n t̂
-            // is a load (keeping K_s would contract at K_s/(K_s + k̄_s A),
-            // 0.996 for Table 1).
-            if self.mu > 0.0 && !pd.slip[p] {
-                c |= CODE_SHEAR;
-            }
-        }
-        if self.pb.is_some() && intact {
-            c |= CODE_BOND;
-        }
-        c
-    }
-
-    fn signature(&self, dem: &Dem) -> Vec<u8> {
-        let mut s = Vec::with_capacity(4 * self.n);
-        for d in 0..3 {
-            for p in 0..self.n {
-                s.push(if self.slot_exists(d, p) {
-                    self.code(d, p, dem.bonds.dirs[d].intact[p])
-                } else {
-                    0
-                });
-            }
-        }
-        for p in 0..self.n {
-            s.push(self.held_u[p] as u8 | ((self.held_t[p] as u8) << 1));
-        }
-        s
-    }
-
     fn held(&self, dof: usize) -> bool {
         let p = dof / 6;
         if dof % 6 < 3 {
@@ -546,106 +510,6 @@ impl Solver {
         } else {
             self.held_t[p]
         }
-    }
-
-    /// Position in `values` of lower entry (row, col), row ≥ col, for the
-    /// pattern built in [`Self::new`]; `k` = index of `row`'s particle among
-    /// `col`'s particle's upper neighbours (ignored on the diagonal block).
-    fn pos(&self, row: usize, col: usize, k: usize) -> usize {
-        let (pc, a) = (col / 6, col % 6);
-        let start = self.col_ptr[col];
-        if row / 6 == pc {
-            start + (row % 6 - a)
-        } else {
-            start + (6 - a) + 6 * k + row % 6
-        }
-    }
-
-    /// Assemble `K + ε k_max I` (held DOFs: identity rows scaled by k_max).
-    fn assemble(&mut self, dem: &Dem) {
-        self.values.fill(0.0);
-        let strides = self.lattice_strides();
-        let r2 = self.radius * self.radius;
-        for d in 0..3 {
-            for p in 0..self.n {
-                if !self.slot_exists(d, p) {
-                    continue;
-                }
-                let code = self.code(d, p, dem.bonds.dirs[d].intact[p]);
-                let (a, b, twist, bend) = self.coefficients(code);
-                if a == 0.0 && b == 0.0 && twist == 0.0 && bend == 0.0 {
-                    continue;
-                }
-                let q = p + strides[d];
-                // Index of q among p's upper neighbours (strides increase with d).
-                let k = (0..d).filter(|&dd| self.slot_exists(dd, p)).count();
-                let bs = &self.basis[d];
-                for r in 0..12 {
-                    let gr = if r < 6 { 6 * p + r } else { 6 * q + r - 6 };
-                    for c in 0..12 {
-                        let gc = if c < 6 { 6 * p + c } else { 6 * q + c - 6 };
-                        if gr < gc || self.held(gr) || self.held(gc) {
-                            continue;
-                        }
-                        let v = a * bs[0][r][c]
-                            + b * bs[1][r][c]
-                            + twist / r2 * bs[2][r][c]
-                            + bend / r2 * bs[3][r][c];
-                        if v != 0.0 {
-                            let at = self.pos(gr, gc, k);
-                            self.values[at] += v;
-                        }
-                    }
-                }
-            }
-        }
-        let mut kmax: f64 = 0.0;
-        for col in 0..6 * self.n {
-            kmax = kmax.max(self.values[self.col_ptr[col]]);
-        }
-        if !(kmax > 0.0 && kmax.is_finite()) {
-            kmax = 1.0;
-        }
-        // The grounding spring is fixed at the first assembly (the
-        // reference state, the stiffest), so that K0 and the PCG operator
-        // carry the same one whatever was refactorised since.
-        if self.ground_k == 0.0 {
-            self.ground_k = kmax;
-        }
-        let kmax = self.ground_k;
-        for col in 0..6 * self.n {
-            let at = self.col_ptr[col];
-            if self.held(col) {
-                self.values[at] = kmax;
-            } else {
-                self.values[at] += self.grounding * kmax;
-            }
-        }
-    }
-
-    /// `(a, b, k̄_s J, k̄_n I)` of a stiffness-state code.
-    fn coefficients(&self, code: u8) -> (f64, f64, f64, f64) {
-        let mut a = 0.0;
-        let mut b = 0.0;
-        let mut twist = 0.0;
-        let mut bend = 0.0;
-        if code & CODE_NORMAL != 0 {
-            a += self.kn;
-        }
-        if code & CODE_SHEAR != 0 {
-            b += self.ks;
-        }
-        if code & CODE_BOND != 0
-            && let Some(pb) = self.pb
-        {
-            a += pb.normal_n_m;
-            b += pb.shear_n_m;
-            if self.rotation {
-                twist += pb.twisting_nm;
-                bend += pb.bending_nm;
-            }
-        }
-        (a, b, twist, bend)
     }
 
     /// Refresh the stiffness codes of the current state (and its clusters
@@ -684,62 +548,6 @@ impl Solver {
         Ok(())
     }
 
-    /// `out = K x` for the current stiffness state (the linear part of
-    /// [`Self::net_forces`]: `K x = −Σ pair forces(x)` with offsets, slip
-    /// loads and external forces left out), in `q` units; held DOFs 0.
-    fn apply_k(&self, x: &[f64], out: &mut [f64]) {
-        out.fill(0.0);
-        let n = self.n;
-        let strides = self.lattice_strides();
-        let inv_r = 1.0 / self.radius;
-        let v3 = |v: &[f64], i: usize| [v[i], v[i + 1], v[i + 2]];
-        for d in 0..3 {
-            let e = AXES[d];
-            let stride = strides[d];
-            for p in 0..n {
-                let code = self.codes[d * n + p];
-                if code == 0 {
-                    continue;
-                }
-                let (a, b, twist, bend) = self.coefficients(code);
-                let q = p + stride;
-                let (up, rp) = (v3(x, 6 * p), v3(x, 6 * p + 3));
-                let (uq, rq) = (v3(x, 6 * q), v3(x, 6 * q + 3));
-                let delta = add(sub(uq, up), cross(e, add(rp, rq)));
-                let mut ds = delta;
-                ds[d] = 0.0;
-                let shear = scale(ds, -b);
-                let mut f = shear;
-                f[d] -= a * delta[d];
-                let phi = scale(sub(rq, rp), inv_r);
-                let mut ps = phi;
-                ps[d] = 0.0;
-                // M̄ / R of the bond (the kernel's sign: −k φ).
-                let mut m = scale(ps, -bend * inv_r);
-                m[d] -= twist * phi[d] * inv_r;
-                let t = cross(shear, e);
-                let (ml, mu) = (sub(t, m), add(t, m));
-                for k in 0..3 {
-                    out[6 * q + k] -= f[k];
-                    out[6 * p + k] += f[k];
-                    out[6 * q + 3 + k] -= mu[k];
-                    out[6 * p + 3 + k] -= ml[k];
-                }
-            }
-        }
-        // The grounded operator K + ε k_max I (SPD even with mechanisms);
-        // the restarts of [`Self::solve_round`] against the true residual
-        // remove the grounding's effect, as refinement would.
-        let g = self.grounding * self.ground_k;
-        for (dof, v) in out.iter_mut().enumerate() {
-            if self.held(dof) {
-                *v = 0.0;
-            } else {
-                *v += g * x[dof];
-            }
-        }
-    }
-
     /// Net generalised force with the rigid-body part of every cluster and
     /// the held DOFs removed; returns its norm.
     fn true_residual(&self, dem: &Dem, r: &mut [f64]) -> f64 {
@@ -775,102 +583,6 @@ impl Solver {
             dem.particles.displacement_m[p] = [disp[6 * p], disp[6 * p + 1], disp[6 * p + 2]];
         }
         self.w = disp;
-    }
-
-    /// Clusters of particles joined by any translational stiffness, with
-    /// their rigid-body modes (see the module documentation).
-    fn build_clusters(&mut self, dem: &Dem) {
-        let n = self.n;
-        let mut parent: Vec<usize> = (0..n).collect();
-        fn find(parent: &mut [usize], mut x: usize) -> usize {
-            while parent[x] != x {
-                parent[x] = parent[parent[x]];
-                x = parent[x];
-            }
-            x
-        }
-        let strides = self.lattice_strides();
-        let mut sheared = vec![false; n];
-        for d in 0..3 {
-            for p in 0..n {
-                if !self.slot_exists(d, p) {
-                    continue;
-                }
-                let code = self.code(d, p, dem.bonds.dirs[d].intact[p]);
-                let (a, b, _, _) = self.coefficients(code);
-                if a > 0.0 || b > 0.0 {
-                    let q = p + strides[d];
-                    let (x, y) = (find(&mut parent, p), find(&mut parent, q));
-                    if x != y {
-                        parent[x.max(y)] = x.min(y);
-                    }
-                    if b > 0.0 {
-                        sheared[p] = true;
-                        sheared[q] = true;
-                    }
-                }
-            }
-        }
-        let mut index = vec![usize::MAX; n];
-        let mut clusters: Vec<Cluster> = Vec::new();
-        for p in 0..n {
-            let root = find(&mut parent, p);
-            if index[root] == usize::MAX {
-                index[root] = clusters.len();
-                clusters.push(Cluster {
-                    particles: Vec::new(),
-                    centroid: [0.0; 3],
-                    j_inv: None,
-                    with_theta: false,
-                });
-            }
-            clusters[index[root]].particles.push(p as u32);
-        }
-        let i_rot = 0.4 * self.radius * self.radius;
-        let lattice = &dem.lattice;
-        clusters.retain(|c| !c.particles.iter().any(|&p| self.held_u[p as usize]));
-        for c in &mut clusters {
-            let m = c.particles.len() as f64;
-            let mut x0 = [0.0; 3];
-            for &p in &c.particles {
-                x0 = add(x0, lattice.position_m(p as usize));
-            }
-            c.centroid = scale(x0, 1.0 / m);
-            let theta_free = self.rotation && c.particles.iter().all(|&p| !self.held_t[p as usize]);
-            let any_shear = c.particles.iter().any(|&p| sheared[p as usize]);
-            // u = ω × x is a zero mode with θ = ω when rotations are free,
-            // with θ = 0 only when nothing in the cluster resists shear.
-            if !theta_free && any_shear {
-                continue;
-            }
-            c.with_theta = theta_free;
-            let mut j = [[0.0; 3]; 3];
-            for &p in &c.particles {
-                let x = sub(lattice.position_m(p as usize), c.centroid);
-                let xx = dot(x, x);
-                for (r, row) in j.iter_mut().enumerate() {
-                    for (s, v) in row.iter_mut().enumerate() {
-                        *v += if r == s { xx } else { 0.0 } - x[r] * x[s];
-                    }
-                }
-            }
-            if theta_free {
-                for (r, row) in j.iter_mut().enumerate() {
-                    row[r] += m * i_rot;
-                }
-            }
-            let tr = j[0][0] + j[1][1] + j[2][2];
-            if tr <= 0.0 {
-                continue;
-            }
-            // A collinear cluster without θ has no mode about its axis:
-            // the regularisation makes that component ~0 instead of singular.
-            for (r, row) in j.iter_mut().enumerate() {
-                row[r] += 1e-12 * tr;
-            }
-            c.j_inv = solve3(&j);
-        }
-        self.clusters = clusters;
     }
 
     /// Forces of pair `(d, p)` in the current state.
@@ -950,64 +662,6 @@ impl Solver {
                     r[6 * p + x] -= f.force[x];
                     r[6 * q + 3 + x] += f.moment_upper[x] / rr;
                     r[6 * p + 3 + x] += f.moment_lower[x] / rr;
-                }
-            }
-        }
-    }
-
-    /// Remove the rigid-body part of a load (`load`) or of the displacement.
-    fn project(&self, dem: &Dem, r: &mut [f64], theta: Option<&mut [V3]>, load: bool) {
-        let lattice = &dem.lattice;
-        let rr = self.radius;
-        let i_rot = 0.4 * rr * rr;
-        let mut theta = theta;
-        for c in &self.clusters {
-            let m = c.particles.len() as f64;
-            let mut mean = [0.0; 3];
-            for &p in &c.particles {
-                let p = p as usize;
-                mean = add(mean, [r[6 * p], r[6 * p + 1], r[6 * p + 2]]);
-            }
-            mean = scale(mean, 1.0 / m);
-            for &p in &c.particles {
-                let p = p as usize;
-                for x in 0..3 {
-                    r[6 * p + x] -= mean[x];
-                }
-            }
-            let Some(j_inv) = c.j_inv else { continue };
-            // Moment (load) or angular momentum (displacement) about the centroid.
-            let mut l = [0.0; 3];
-            for &p in &c.particles {
-                let pi = p as usize;
-                let x = sub(lattice.position_m(pi), c.centroid);
-                l = add(l, cross(x, [r[6 * pi], r[6 * pi + 1], r[6 * pi + 2]]));
-                if c.with_theta {
-                    let rot = if load {
-                        // Generalised moment is stored / R.
-                        scale([r[6 * pi + 3], r[6 * pi + 4], r[6 * pi + 5]], rr)
-                    } else {
-                        theta.as_ref().map_or([0.0; 3], |t| scale(t[pi], i_rot))
-                    };
-                    l = add(l, rot);
-                }
-            }
-            let w = mat_vec(&j_inv, l);
-            for &p in &c.particles {
-                let pi = p as usize;
-                let x = sub(lattice.position_m(pi), c.centroid);
-                let v = cross(w, x);
-                for k in 0..3 {
-                    r[6 * pi + k] -= v[k];
-                }
-                if c.with_theta {
-                    if load {
-                        for k in 0..3 {
-                            r[6 * pi + 3 + k] -= i_rot * w[k] / rr;
-                        }
-                    } else if let Some(t) = theta.as_mut() {
-                        t[pi] = sub(t[pi], w);
-                    }
                 }
             }
         }
@@ -1101,122 +755,6 @@ impl Solver {
         result
     }
 
-    /// Update contact states from the current solution; true if anything
-    /// changed (a state, or a slip force by more than `tol` [N]). Only the
-    /// violations within a factor [`FLIP_FRACTION`] of the largest one
-    /// (measured as a force) flip in one iteration: flipping all at once
-    /// makes contacts at overlaps ~10⁻¹³ m chatter, since closing one adds a
-    /// spring K_n ≫ k̄_n A that pushes its neighbours open.
-    fn update_active_set(&mut self, dem: &Dem, tol: f64, fraction: f64) -> (bool, usize) {
-        // (violation [N], d, p, kind): 0 open, 1 close, 2 stick→slip, 3 slip→stick.
-        let mut flips: Vec<(f64, usize, usize, u8)> = Vec::new();
-        let mut changed = false;
-        for d in 0..3 {
-            for p in 0..self.n {
-                if !self.slot_exists(d, p) {
-                    continue;
-                }
-                let intact = dem.bonds.dirs[d].intact[p];
-                if self.cb.is_some() && intact {
-                    continue;
-                }
-                let f = self.pair_forces(dem, d, p);
-                let pd = &mut self.pairs[d];
-                if pd.closed[p] && f.overlap < 0.0 {
-                    flips.push((-f.overlap * self.kn, d, p, 0));
-                    continue;
-                }
-                if !pd.closed[p] {
-                    if f.overlap > 0.0 {
-                        flips.push((f.overlap * self.kn, d, p, 1));
-                    }
-                    continue;
-                }
-                if self.mu <= 0.0 {
-                    continue;
-                }
-                // Elastic predictor from the frame's committed offset; if it
-                // leaves the Coulomb cone, return radially onto it.
-                let limit = self.mu * self.kn * f.overlap.max(0.0);
-                let trial = scale(sub(f.delta_s, pd.s0[p]), -self.ks);
-                let tn = norm(trial);
-                if tn > limit * (1.0 + 1e-12) {
-                    let force = scale(trial, limit / tn);
-                    if pd.slip[p] {
-                        if norm(sub(force, pd.slip_force[p])) > tol {
-                            changed = true;
-                        }
-                        pd.slip_force[p] = force;
-                        pd.s_iter[p] = add(f.delta_s, scale(force, 1.0 / self.ks));
-                    } else {
-                        flips.push((tn - limit, d, p, 2));
-                    }
-                } else if pd.slip[p] {
-                    flips.push((limit - tn, d, p, 3));
-                }
-            }
-        }
-        // Hysteresis: a contact that already flipped MAX_FLIPS times since
-        // the last break keeps its state (chatter); counted, not hidden.
-        let before = flips.len();
-        flips.retain(|&(_, d, p, _)| self.pairs[d].flips[p] < MAX_FLIPS);
-        self.frozen_violations = before - flips.len();
-        let vmax = flips.iter().map(|f| f.0).fold(0.0, f64::max);
-        let mut flipped = 0;
-        for &(v, d, p, kind) in &flips {
-            if v < fraction * vmax || (fraction >= 1.0 && flipped > 0) {
-                continue;
-            }
-            changed = true;
-            flipped += 1;
-            let f = self.pair_forces(dem, d, p);
-            let pd = &mut self.pairs[d];
-            pd.flips[p] += 1;
-            match kind {
-                0 => {
-                    pd.closed[p] = false;
-                    pd.slip[p] = false;
-                }
-                1 => {
-                    pd.closed[p] = true;
-                    pd.slip[p] = false;
-                    pd.s_iter[p] = pd.s0[p];
-                }
-                2 => {
-                    let limit = self.mu * self.kn * f.overlap.max(0.0);
-                    let trial = scale(sub(f.delta_s, pd.s0[p]), -self.ks);
-                    let tn = norm(trial);
-                    let force = if tn > 0.0 {
-                        scale(trial, limit / tn)
-                    } else {
-                        [0.0; 3]
-                    };
-                    pd.slip[p] = true;
-                    pd.slip_force[p] = force;
-                    pd.s_iter[p] = add(f.delta_s, scale(force, 1.0 / self.ks));
-                }
-                _ => {
-                    pd.slip[p] = false;
-                    pd.slip_force[p] = [0.0; 3];
-                    pd.s_iter[p] = pd.s0[p];
-                }
-            }
-        }
-        (changed, flipped)
-    }
-
-    /// A hash of every contact's open/closed/slip state (chatter detection).
-    fn contact_state_hash(&self) -> u64 {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for pd in &self.pairs {
-            for (c, s) in pd.closed.iter().zip(&pd.slip) {
-                h ^= (*c as u64) | ((*s as u64) << 1);
-                h = h.wrapping_mul(0x0100_0000_01b3);
-            }
-        }
-        h
-    }
-
     /// The intact bond most over its strength: (ratio, d, p), ties to the
     /// lower bond id.
     fn most_loaded_bond(&self, dem: &Dem) -> Option<(f64, usize, usize)> {
@@ -1284,49 +822,6 @@ impl Solver {
             shear_stress_pa: c.2,
             mean_displacement_m: scale(add(u[p], u[q]), 0.5),
         })
-    }
-
-    /// End of frame: turn slip and separation into shear offsets (so the
-    /// next frame starts from this one's contact forces), and write the
-    /// pair forces into the shared state for snapshots.
-    fn commit(&mut self, dem: &mut Dem) {
-        for d in 0..3 {
-            for p in 0..self.n {
-                if !self.slot_exists(d, p) {
-                    continue;
-                }
-                let f = self.pair_forces(dem, d, p);
-                let cb_holds = self.cb.is_some() && dem.bonds.dirs[d].intact[p];
-                let pd = &mut self.pairs[d];
-                if !cb_holds {
-                    if !pd.closed[p] {
-                        // The dynamic engine resets the shear of a separated contact.
-                        pd.s0[p] = f.delta_s;
-                    } else if pd.slip[p] && self.ks > 0.0 {
-                        // The elastic law from here on gives the slip force.
-                        pd.s0[p] = add(f.delta_s, scale(pd.slip_force[p], 1.0 / self.ks));
-                    } else {
-                        pd.s0[p] = pd.s_iter[p];
-                    }
-                    pd.s_iter[p] = pd.s0[p];
-                    pd.slip[p] = false;
-                    pd.slip_force[p] = [0.0; 3];
-                }
-                let b = &mut dem.bonds.dirs[d];
-                b.contact_shear_n[p] = f.contact_shear;
-                b.bond_shear_n[p] = f.bond_shear;
-                b.bond_moment_nm[p] = f.bond_moment;
-                b.force_n[p] = f.force;
-                b.moment_lower_nm[p] = f.moment_lower;
-                b.moment_upper_nm[p] = f.moment_upper;
-            }
-        }
-        for v in dem.particles.velocity_m_s.iter_mut() {
-            *v = [0.0; 3];
-        }
-        for w in dem.particles.angular_velocity_rad_s.iter_mut() {
-            *w = [0.0; 3];
-        }
     }
 
     fn relative_residual(&mut self, dem: &Dem) -> f64 {

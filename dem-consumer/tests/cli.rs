@@ -342,11 +342,11 @@ fn sigint_inside_a_long_static_frame_stops_that_frame_and_finalises() {
     );
     let last = res
         .iter()
-        .filter_map(|m| match m {
+        .rev()
+        .find_map(|m| match m {
             Message::Equilibrium(e) => Some(e.clone()),
             _ => None,
         })
-        .last()
         .expect("the interrupted frame is reported");
     assert!(
         !last.converged,
