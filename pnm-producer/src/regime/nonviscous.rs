@@ -7,10 +7,10 @@
 //! one; it then keeps its liquid until it is the widest again.
 //!
 //! Bookkeeping is incremental: each cluster keeps its summed flux (updated
-//! by the change of each throat's share; recomputed from scratch after a
-//! split and every 64 events, so round-off cannot accumulate) and a
-//! max-heap of its gas-touching throats (stale entries are dropped when
-//! they surface).
+//! by the change of each throat's share; a split moves the pieces' shares
+//! to their new labels; recomputed from scratch every 64 events or front/16, so
+//! round-off cannot accumulate) and a max-heap of its gas-touching throats
+//! (stale entries are dropped when they surface).
 
 use std::cmp::{Ordering, Reverse};
 use std::collections::BinaryHeap;
@@ -53,15 +53,21 @@ pub struct Nonviscous {
     heap: Vec<BinaryHeap<Candidate>>,
     /// The share of each meniscus throat currently counted in `rate`.
     counted: Vec<f64>,
+    /// Per cluster label: throats with a nonzero counted share. A cluster
+    /// with none has rate exactly 0, whatever round-off the deltas left
+    /// (a cluster whose menisci all face an unsolved pocket draws nothing).
+    carriers: Vec<u32>,
     /// Labels holding liquid.
     live: IndexSet,
-    /// Set by an emptying that split a cluster: recompute all sums.
+    /// Recompute all sums at the next rates (set at the start).
     recount: bool,
     /// Delta updates since the last full recount.
     deltas: u32,
 }
 
-/// Delta updates allowed between full recounts (bounds round-off drift).
+/// Delta updates allowed between full recounts (bounds round-off drift),
+/// or one per 16 meniscus throats if that is more: a recount is O(front),
+/// so this keeps its amortised cost per event bounded as the front grows.
 const RECOUNT_EVERY: u32 = 64;
 
 impl Nonviscous {
@@ -73,11 +79,13 @@ impl Nonviscous {
             live.insert(c as u32);
             heap.push(BinaryHeap::new());
         }
+        let clusters_len = clusters.id_bound();
         let mut nv = Self {
-            rate: vec![0.0; clusters.id_bound()],
+            rate: vec![0.0; clusters_len],
             clusters,
             heap,
             counted: vec![0.0; net.throat_count],
+            carriers: vec![0; clusters_len],
             live,
             recount: true,
             deltas: 0,
@@ -106,6 +114,7 @@ impl Nonviscous {
         let c = c as usize;
         if self.rate.len() <= c {
             self.rate.resize(c + 1, 0.0);
+            self.carriers.resize(c + 1, 0);
             self.heap.resize_with(c + 1, BinaryHeap::new);
         }
     }
@@ -137,7 +146,11 @@ impl Regime for Nonviscous {
         out: &mut Vec<(u32, f64)>,
     ) -> Result<(), String> {
         match changed {
-            FluxChange::Nodes(nodes) if !self.recount && self.deltas < RECOUNT_EVERY => {
+            FluxChange::Nodes(nodes)
+                if !self.recount
+                    && (self.deltas as usize)
+                        < (RECOUNT_EVERY as usize).max(phase.meniscus_throats.len() / 16) =>
+            {
                 self.deltas += 1;
                 for &n in nodes {
                     for k in net.neighbours(n as usize) {
@@ -147,7 +160,10 @@ impl Regime for Nonviscous {
                         }
                         let q = phase.throat_flux(net, t as usize);
                         let c = self.clusters.label(t as usize) as usize;
-                        self.rate[c] += q - self.counted[t as usize];
+                        let old = self.counted[t as usize];
+                        self.rate[c] += q - old;
+                        self.carriers[c] =
+                            self.carriers[c] + (q != 0.0) as u32 - (old != 0.0) as u32;
                         self.counted[t as usize] = q;
                     }
                 }
@@ -155,11 +171,14 @@ impl Regime for Nonviscous {
             _ => {
                 for &c in self.live.as_slice() {
                     self.rate[c as usize] = 0.0;
+                    self.carriers[c as usize] = 0;
                 }
                 for &t in phase.meniscus_throats.as_slice() {
                     let q = phase.throat_flux(net, t as usize);
                     self.counted[t as usize] = q;
-                    self.rate[self.clusters.label(t as usize) as usize] += q;
+                    let c = self.clusters.label(t as usize) as usize;
+                    self.rate[c] += q;
+                    self.carriers[c] += (q != 0.0) as u32;
                 }
                 self.recount = false;
                 self.deltas = 0;
@@ -168,6 +187,9 @@ impl Regime for Nonviscous {
         out.clear();
         for i in 0..self.live.len() {
             let c = self.live.as_slice()[i];
+            if self.carriers[c as usize] == 0 {
+                self.rate[c as usize] = 0.0;
+            }
             let rate = self.rate[c as usize];
             if rate > 0.0
                 && let Some(t) = self.invader(phase, c)
@@ -181,6 +203,7 @@ impl Regime for Nonviscous {
     fn on_emptied(&mut self, net: &Network, phase: &Phase, t: usize, changed: &Emptied) {
         let c = self.clusters.label(t);
         self.rate[c as usize] -= self.counted[t];
+        self.carriers[c as usize] -= (self.counted[t] != 0.0) as u32;
         self.counted[t] = 0.0;
         match self.clusters.on_emptied(net, phase, t, &changed.newly_gas) {
             Change::Same(_) => {}
@@ -189,18 +212,29 @@ impl Regime for Nonviscous {
                 self.heap[c as usize] = BinaryHeap::new();
             }
             Change::Split(_) => {
+                // The split-off pieces take their throats' counted shares
+                // with them; the part that kept label c keeps the rest. A
+                // piece is a completed search, so this costs no more than
+                // the relabelling did (a full recount would be O(front)
+                // per split).
                 for i in 0..self.clusters.new_pieces().len() {
                     let p = self.clusters.new_pieces()[i];
                     self.ensure_label(p);
                     self.live.insert(p);
+                    let (mut moved, mut carriers) = (0.0, 0);
                     for j in 0..self.clusters.piece_throats(i).len() {
                         let s = self.clusters.piece_throats(i)[j];
+                        moved += self.counted[s as usize];
+                        carriers += (self.counted[s as usize] != 0.0) as u32;
                         if phase.meniscus_throats.contains(s) {
                             self.push(net, s);
                         }
                     }
+                    self.rate[p as usize] = moved;
+                    self.rate[c as usize] -= moved;
+                    self.carriers[p as usize] = carriers;
+                    self.carriers[c as usize] -= carriers;
                 }
-                self.recount = true;
             }
         }
         // Throats at nodes that just turned gas now touch gas.
