@@ -116,7 +116,9 @@ pub struct Liquid {
 #[serde(rename_all = "snake_case")]
 pub enum SolverKind {
     /// `Cholesky` below [`SolverKind::AUTO_LOCAL_MIN_THROATS`] throats,
-    /// `Local` from there on (where it is the faster of the two).
+    /// `Local` from there on (where it is the faster of the two); always
+    /// `Cholesky` in the viscous regime, which cannot apply the local
+    /// solver's total-flux correction.
     Auto,
     /// Sparse Cholesky (faer), bordered between refactorisations.
     Cholesky,
@@ -136,9 +138,13 @@ impl SolverKind {
     pub const AUTO_LOCAL_MIN_THROATS: usize = 80_000;
 
     /// The solver that runs on a network of `throats` throats.
-    pub fn resolve(self, throats: usize) -> SolverKind {
+    pub fn resolve(self, throats: usize, regime: RegimeKind) -> SolverKind {
         match self {
-            SolverKind::Auto if throats >= Self::AUTO_LOCAL_MIN_THROATS => SolverKind::Local,
+            SolverKind::Auto
+                if throats >= Self::AUTO_LOCAL_MIN_THROATS && regime != RegimeKind::Viscous =>
+            {
+                SolverKind::Local
+            }
             SolverKind::Auto => SolverKind::Cholesky,
             other => other,
         }

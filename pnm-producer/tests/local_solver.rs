@@ -306,16 +306,24 @@ fn bad_local_tolerance_is_refused_naming_the_key() {
 }
 
 /// `vapour.solver = "auto"` (the default) runs the exact bordered Cholesky
-/// below 80 000 throats and the local solver from there on; an explicit
+/// below 80 000 throats and the local solver from there on (not in the
+/// viscous regime, which cannot apply its correction); an explicit
 /// choice is kept at any size. 26×26×52 has 93 075 throats, 5×5×10 has 360.
 #[test]
 fn auto_solver_picks_by_network_size() {
     let n = SolverKind::AUTO_LOCAL_MIN_THROATS;
-    assert_eq!(SolverKind::Auto.resolve(n - 1), SolverKind::Cholesky);
-    assert_eq!(SolverKind::Auto.resolve(n), SolverKind::Local);
+    let (nv, vis) = (RegimeKind::Nonviscous, RegimeKind::Viscous);
+    assert_eq!(SolverKind::Auto.resolve(n - 1, nv), SolverKind::Cholesky);
+    assert_eq!(SolverKind::Auto.resolve(n, nv), SolverKind::Local);
+    assert_eq!(
+        SolverKind::Auto.resolve(n, RegimeKind::Immobile),
+        SolverKind::Local
+    );
+    // The viscous regime cannot apply the total-flux correction.
+    assert_eq!(SolverKind::Auto.resolve(10 * n, vis), SolverKind::Cholesky);
     for k in [SolverKind::Cholesky, SolverKind::Cg, SolverKind::Local] {
-        assert_eq!(k.resolve(n), k);
-        assert_eq!(k.resolve(10), k);
+        assert_eq!(k.resolve(n, nv), k);
+        assert_eq!(k.resolve(10, vis), k);
     }
     assert_eq!(Scene::default().vapour.solver, SolverKind::Auto);
     for (p, expect) in [

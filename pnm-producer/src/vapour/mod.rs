@@ -107,7 +107,10 @@ impl VapourField {
         let u_far = ((p_g - scene.far_field_vapour_pressure_pa())
             / (p_g - scene.water.saturation_vapour_pressure_pa))
             .ln();
-        let kind = scene.vapour.solver.resolve(net.throat_count);
+        let kind = scene
+            .vapour
+            .solver
+            .resolve(net.throat_count, scene.liquid.regime);
         let solver: Box<dyn GrowingSolver> = match kind {
             SolverKind::Cholesky => Box::new(CholeskySolver::new(
                 net,
