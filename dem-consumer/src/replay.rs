@@ -234,6 +234,24 @@ impl Running {
         if let Some(e) = write_error {
             return Err(e.into());
         }
+        if let Some(reason) = self.engine.failure() {
+            return Err(DemError::BadFrame {
+                frame: f.seq,
+                reason: format!("{} engine could not relax it: {reason}", self.engine.name()),
+            });
+        }
+        if !out.unbalanced_ratio.is_finite() {
+            // Never written: JSON has no NaN/∞, and a reader could not
+            // tell it from a real value.
+            return Err(DemError::BadFrame {
+                frame: f.seq,
+                reason: format!(
+                    "{} engine returned a non-finite unbalanced ratio ({})",
+                    self.engine.name(),
+                    out.unbalanced_ratio
+                ),
+            });
+        }
         self.frames += 1;
         self.steps += out.steps;
         self.last_seq = Some(f.seq);

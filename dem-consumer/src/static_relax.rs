@@ -79,8 +79,10 @@
 //! (`max_active_set_iterations`) ends any remaining loop with a report.
 //!
 //! **Reports.** `steps` = number of linear solves rounds (active-set and
-//! break iterations), `unbalanced_ratio` = `‖K u − F‖/‖F‖` (net generalised
-//! force, moments divided by R, over the applied forces), kinetic energy 0.
+//! break iterations), `unbalanced_ratio` = `‖K u − F‖/max ‖F‖` (net
+//! generalised force, moments divided by R, over the largest applied load
+//! of the run so far: the dry state's zero load is measured against the
+//! run's force scale), kinetic energy 0.
 
 // Indices address several parallel slot arrays (and 12×12 element
 // blocks) at once; iterator chains would hide which DOF is which.
@@ -360,6 +362,8 @@ struct Solver {
     ground_k: f64,
     /// PCG iterations since the last factorisation.
     since_factor: u64,
+    /// Largest ‖F_ext‖² of any frame so far [N²] (the residual's scale).
+    load_scale_sq: f64,
 }
 
 /// `Bᵀ D B` as a fresh matrix (see [`timestep::btdb`]).
@@ -488,6 +492,7 @@ impl Solver {
             refactor_after: settings.refactor_after,
             factor_cost: settings.factor_cost_iterations,
             since_factor: 0,
+            load_scale_sq: 0.0,
             ground_k: 0.0,
             frozen_violations: 0,
         })
@@ -834,12 +839,17 @@ impl Solver {
             }
         }
         self.r = r;
-        let den = dem
+        let load = dem
             .particles
             .external_force_n
             .iter()
             .map(|f| dot(*f, *f))
             .sum::<f64>();
+        // Relative to the largest load of the run so far, so that a frame
+        // with no load (the dry state) measures its round-off against the
+        // run's force scale instead of dividing by zero.
+        self.load_scale_sq = self.load_scale_sq.max(load);
+        let den = self.load_scale_sq;
         if num == 0.0 {
             0.0
         } else if den > 0.0 {

@@ -354,3 +354,31 @@ fn break_and_resolve_order_is_deterministic() {
         assert!(s >= 1.6e4 * (1.0 - 1e-12), "{b:?}");
     }
 }
+
+#[test]
+fn unloaded_frame_after_a_loaded_one_reports_a_finite_residual() {
+    // Law: with no load the equilibrium is the unloaded state; its residual
+    // is measured against the run's largest load (‖F‖ = 0 would divide by
+    // zero). The dry frame at the end of every drying is such a frame; at
+    // 10×10×20 its round-off residual used to be reported as ∞, which the
+    // JSON report cannot hold, and the run failed there.
+    // A load that breaks bonds, so that the unloaded solve starts from a
+    // displaced state with open contacts and ends at round-off, not 0.
+    let dims = [4, 4, 6];
+    let fs = 1e-7;
+    let load = drying_load(dims, fs);
+    let mut s = dem(dims, ALUMINA, &["contact.friction=0"], fs);
+    let mut engine = StaticRelaxation::new(StaticSettings::default());
+    s.particles.external_force_n.copy_from_slice(&load);
+    let (loaded, breaks) = solve_static(&mut s, &mut engine);
+    assert!(loaded.unbalanced_ratio.is_finite() && !breaks.is_empty());
+    for f in s.particles.external_force_n.iter_mut() {
+        *f = [0.0; 3];
+    }
+    let (dry, _) = solve_static(&mut s, &mut engine);
+    assert!(
+        dry.unbalanced_ratio.is_finite() && dry.unbalanced_ratio < 1e-9,
+        "{dry:?}"
+    );
+    assert!(dry.converged, "{dry:?}");
+}

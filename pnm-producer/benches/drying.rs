@@ -343,7 +343,7 @@ fn exact_rows(sizes: &[[u32; 3]]) -> Vec<([u32; 3], &'static str, f64)> {
             let (throats, events, solves, wall, vap, rss, t, cpu) =
                 (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[8]);
             format!(
-                "| {}×{}×{} | {regime} | {throats} | {events} | {solves} | {wall:.3} | {cpu:.3} | {vap:.3} | {:.0} | {:.1} | {t:.4} |",
+                "| {}×{}×{} | {regime} | {throats} | {events} | {solves} | {wall:.3} | {cpu:.3} | {vap:.3} | {:.0} | {:.1} | {t:.6} |",
                 p[0],
                 p[1],
                 p[2],
@@ -381,7 +381,7 @@ fn local_rows(exact: &[([u32; 3], &'static str, f64)]) {
                 .find(|e| e.0 == p && e.1 == regime)
                 .map_or("–".to_string(), |e| format!("{:+.1e}", (t - e.2) / e.2));
             format!(
-                "| {}×{}×{} | {regime} | {throats} | {events} | {solves} | {:.1} | {wall:.3} | {cpu:.3} | {vap:.3} | {:.0} | {:.1} | {t:.4} | {versus} |",
+                "| {}×{}×{} | {regime} | {throats} | {events} | {solves} | {:.1} | {wall:.3} | {cpu:.3} | {vap:.3} | {:.0} | {:.1} | {t:.6} | {versus} |",
                 p[0],
                 p[1],
                 p[2],
