@@ -220,8 +220,6 @@ impl Engine {
         }
     }
 
-    /// Engine-specific counters for the run summary (the static engine's
-    /// linear algebra; none for the dynamic engine, whose work is in
     /// Why the last frame could not be relaxed at all (a failed
     /// factorisation of the static engine), if so.
     pub fn failure(&self) -> Option<&str> {
@@ -231,6 +229,8 @@ impl Engine {
         }
     }
 
+    /// Engine-specific counters for the run summary (the static engine's
+    /// linear algebra; none for the dynamic engine, whose work is in
     /// [`crate::effects`]).
     pub fn effect_counters(&self) -> Vec<protocol::EffectCounter> {
         match self {

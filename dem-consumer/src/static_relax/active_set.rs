@@ -2,8 +2,6 @@
 //! the current solution (with the chatter guard), a hash of the state for
 //! cycle detection, and the end-of-frame commit of the shear offsets.
 
-#![allow(clippy::needless_range_loop)]
-
 use super::*;
 
 impl Solver {

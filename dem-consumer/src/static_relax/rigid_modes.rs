@@ -2,8 +2,6 @@
 //! and the mass-weighted removal of each cluster's rigid part from a load
 //! or a displacement (see the parent module, "Zero modes").
 
-#![allow(clippy::needless_range_loop)]
-
 use super::*;
 
 impl Solver {

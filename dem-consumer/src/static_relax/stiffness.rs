@@ -3,8 +3,6 @@
 //! fixed 6×6-block pattern for the factorisation, and the matrix-free
 //! operator PCG iterates with (see the parent module on the element laws).
 
-#![allow(clippy::needless_range_loop)]
-
 use super::*;
 
 impl Solver {
