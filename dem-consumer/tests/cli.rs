@@ -24,9 +24,13 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn input(frames: u64) -> Vec<Message> {
-    let dims = [5usize, 5, 10];
+    input_of([5, 5, 10], frames)
+}
+
+/// A synthetic drying of `frames` keyframes on a `dims` lattice at 1e-8 N.
+fn input_of(dims: [usize; 3], frames: u64) -> Vec<Message> {
     let f = 1e-8;
-    let mut m = vec![Message::Header(header([5, 5, 10], f))];
+    let mut m = vec![Message::Header(header(dims.map(|v| v as u32), f))];
     m.extend(synthetic_drying(dims, f, frames));
     m
 }
@@ -253,6 +257,26 @@ fn interrupt_after_1500_ms(mut child: std::process::Child, out: &Path) -> Vec<Me
     res
 }
 
+/// Replays `msgs` from a file (Table 1 material, one thread, `sets` as
+/// `--set`), sends SIGINT after 1.5 s and returns the finalised output.
+fn interrupted_file_run(name: &str, msgs: &[Message], sets: &[&str]) -> Vec<Message> {
+    let inp = tmp(&format!("in-{name}.mcap"));
+    write_file(&inp, msgs);
+    let out = tmp(&format!("from-{name}.mcap"));
+    let mut cmd = Command::new(BIN);
+    cmd.args(["--input", inp.to_str().unwrap(), "--material"])
+        .arg(materials_dir().join("stiff-alumina.toml"));
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let child = cmd
+        .args(["--out", out.to_str().unwrap(), "--quiet", "--threads", "1"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    interrupt_after_1500_ms(child, &out)
+}
+
 #[test]
 fn sigint_finalises_the_output_and_exits_nonzero() {
     let msgs = input(3);
@@ -285,29 +309,18 @@ fn sigint_inside_a_long_frame_stops_that_frame_and_finalises() {
     // A frame that would relax for ~10⁹ steps (tolerance unreachable): the
     // signal must cut it short, not wait for the frame to end. The frame is
     // reported unconverged, the output is a complete MCAP and the exit is 130.
-    let inp = tmp("in-long-frame.mcap");
-    write_file(&inp, &input(3));
-    let out = tmp("from-long-frame.mcap");
-    let child = Command::new(BIN)
-        .args(["--input", inp.to_str().unwrap(), "--material"])
-        .arg(materials_dir().join("stiff-alumina.toml"))
-        .args(["--set", "relaxation.max_steps=1000000000"])
-        .args(["--set", "relaxation.tolerance=1e-300"])
-        .args(["--out", out.to_str().unwrap(), "--quiet", "--threads", "1"])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let res = interrupt_after_1500_ms(child, &out);
+    let res = interrupted_file_run(
+        "long-frame",
+        &input(3),
+        &[
+            "relaxation.max_steps=1000000000",
+            "relaxation.tolerance=1e-300",
+        ],
+    );
     let s = summary(&res);
     assert!(s.status.contains("frame 0"), "{}", s.status);
     assert_eq!(s.frames, 1, "only the interrupted frame ran");
-    let reports: Vec<_> = res
-        .iter()
-        .filter_map(|m| match m {
-            Message::Equilibrium(e) => Some(e.clone()),
-            _ => None,
-        })
-        .collect();
+    let reports = equilibria(&res);
     assert_eq!(reports.len(), 1);
     assert!(!reports[0].converged && reports[0].steps > 0);
 }
@@ -318,36 +331,19 @@ fn sigint_inside_a_long_static_frame_stops_that_frame_and_finalises() {
     // of a 10×10×20 drying with Table 1's friction takes far longer than
     // the 1.5 s before the signal (tens of seconds measured: its slip
     // iteration runs to the active-set cap); the run must stop inside it.
-    let dims = [10usize, 10, 20];
-    let f = 1e-8;
-    let mut msgs = vec![Message::Header(header([10, 10, 20], f))];
-    msgs.extend(synthetic_drying(dims, f, 3));
-    let inp = tmp("in-long-static-frame.mcap");
-    write_file(&inp, &msgs);
-    let out = tmp("from-long-static-frame.mcap");
-    let child = Command::new(BIN)
-        .args(["--input", inp.to_str().unwrap(), "--material"])
-        .arg(materials_dir().join("stiff-alumina.toml"))
-        .args(["--set", "relaxation.engine=static"])
-        .args(["--out", out.to_str().unwrap(), "--quiet", "--threads", "1"])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let res = interrupt_after_1500_ms(child, &out);
+    let res = interrupted_file_run(
+        "long-static-frame",
+        &input_of([10, 10, 20], 3),
+        &["relaxation.engine=static"],
+    );
     let s = summary(&res);
     assert!(
         s.frames < 3,
         "the run went on after the signal: {}",
         s.status
     );
-    let last = res
-        .iter()
-        .rev()
-        .find_map(|m| match m {
-            Message::Equilibrium(e) => Some(e.clone()),
-            _ => None,
-        })
-        .expect("the interrupted frame is reported");
+    let reports = equilibria(&res);
+    let last = reports.last().expect("the interrupted frame is reported");
     assert!(
         !last.converged,
         "the interrupted frame is reported unconverged"

@@ -29,13 +29,7 @@ fn zero_forces_give_zero_displacement_and_no_cracks() {
     let (out, summary) = run(zero_frames([4, 4, 6], 3), &source(ALUMINA, &[]), 1);
     assert_eq!(summary.status, "complete");
     assert_eq!(summary.cracks_normal + summary.cracks_shear, 0);
-    let reports: Vec<_> = out
-        .iter()
-        .filter_map(|m| match m {
-            Message::Equilibrium(e) => Some(e.clone()),
-            _ => None,
-        })
-        .collect();
+    let reports = equilibria(&out);
     assert_eq!(reports.len(), 3);
     for e in reports {
         assert_eq!(e.max_displacement_m, 0.0);
@@ -372,13 +366,7 @@ fn soft_gel_shrinks_and_springs_back_without_cracks() {
     let (out, s) = run(input, &mat, 1);
     assert_eq!(s.status, "complete");
     assert_eq!(s.cracks_normal + s.cracks_shear, 0);
-    let reports: Vec<_> = out
-        .iter()
-        .filter_map(|m| match m {
-            Message::Equilibrium(e) => Some(e.clone()),
-            _ => None,
-        })
-        .collect();
+    let reports = equilibria(&out);
     let snap = out
         .iter()
         .find_map(|m| match m {

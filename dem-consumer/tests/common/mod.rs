@@ -5,7 +5,9 @@
 #![allow(dead_code)]
 
 use dem_consumer::{Dem, Lattice, MaterialSource};
-use protocol::{DryingPeriod, ForceFrame, ForceUpdate, Message, RecordingHeader};
+use protocol::{
+    DryingPeriod, EquilibriumReport, ForceFrame, ForceUpdate, Message, RecordingHeader,
+};
 
 pub const ALUMINA: &str = include_str!("../../../materials/stiff-alumina.toml");
 pub const GEL: &str = include_str!("../../../materials/soft-gel.toml");
@@ -198,4 +200,14 @@ pub fn max_rel_diff(a: &[dem_consumer::vec3::V3], b: &[dem_consumer::vec3::V3]) 
         .map(|(&x, &y)| norm(sub(x, y)))
         .fold(0.0, f64::max)
         / scale
+}
+
+/// The equilibrium reports of a run's output, in order.
+pub fn equilibria(msgs: &[Message]) -> Vec<EquilibriumReport> {
+    msgs.iter()
+        .filter_map(|m| match m {
+            Message::Equilibrium(e) => Some(e.clone()),
+            _ => None,
+        })
+        .collect()
 }
