@@ -141,9 +141,7 @@ impl GrowingSolver for LocalSolver {
             }
             self.r[v] = r;
             self.sum_r += r;
-        }
-        for &v in new {
-            self.enqueue(v as usize);
+            self.enqueue(v);
         }
         while let Some(i) = self.queue.pop_front() {
             let i = i as usize;
