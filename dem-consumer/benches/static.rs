@@ -117,11 +117,11 @@ fn row(r: &Run) {
         r.breaks,
         c.factorisations,
         c.pcg_iterations as f64 / f,
-        c.active_set_iterations as f64 / f,
+        c.tresca_solves as f64 / f,
         c.factor_time_s / c.factorisations.max(1) as f64 * 1e3,
         c.solve_time_s / c.solves.max(1) as f64 * 1e3,
         r.unconverged,
-        c.frozen_contacts,
+        c.line_search_steps,
         r.engine.factor_entries() as f64,
     );
 }
@@ -151,7 +151,7 @@ fn main() {
         "Static engine, Table 1 material (parallel bonds, rotation), 1 thread; synthetic drying at force scale {FORCE_SCALE_N:e} N"
     );
     println!(
-        "| lattice | input | frames | wall s | frames/s | breaks | factorisations | PCG its/frame | active-set its/frame | per factorisation | per solve | unconverged frames | frozen contacts | entries of L |"
+        "| lattice | input | frames | wall s | frames/s | breaks | factorisations | PCG its/frame | Tresca solves/frame | per factorisation | per solve | unconverged frames | line-search steps | entries of L |"
     );
     println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     row(&synthetic([5, 5, 10], if quick { 50 } else { 200 }));

@@ -37,23 +37,36 @@
 //! not `converged`). A test checks that changing ε by 100× changes the
 //! displacements by less than 10⁻⁹ relative.
 //!
-//! **Nonlinearities.** Compression-only contacts and Coulomb slip by an
-//! active set per frame: a closed contact whose overlap turns negative
-//! opens, an open one with positive overlap closes; a closed frictional
-//! contact whose elastic trial shear (from the offset committed at the end
-//! of the last frame) exceeds `μ F_n` slips: it loses its shear stiffness
-//! and carries `μ F_n t̂` (radial return, t̂ = trial direction) as a load,
-//! updated by fixed point; a slipping one whose trial falls inside the cone
-//! sticks again. At the end of the frame its shear offset is moved so that
-//! the elastic law gives the slip force (the next frame starts from it). Iterate until no state changes
-//! and no offset moves by more than 10⁻¹² of the largest applied force. Bond breakage by sequential
-//! break-and-resolve: after the active set has converged, the intact bond
+//! **Nonlinearities** (compression-only contacts and Coulomb friction,
+//! exactly). A bare contact pushes with `K_n max(overlap, 0)`; a
+//! frictional one carries the elastic trial shear `−K_s (δ_s − s0)` (`s0`
+//! the offset committed at the end of the last frame) returned radially
+//! onto its slip limit `μ F_n`. Coulomb's limit depends on the solution,
+//! so the frame is solved as a sequence of Tresca problems (limits frozen),
+//! each of which is the minimum of a convex energy: the springs', `½ K_n
+//! max(overlap, 0)²`, and the Huber function of the trial shear whose
+//! gradient is the radial return ([`anderson`]: the limit update `s :=
+//! μ F_n(u(s))` is Anderson-accelerated; the frame's first solve starts
+//! from infinite limits, all stick). Each Tresca problem is solved by
+//! semismooth Newton with an Armijo line search on that energy (so it
+//! cannot cycle between contact states, the failure of the earlier
+//! open/close and stick/slip active set): the tangent has `K_n` while a
+//! contact overlaps and `K_s (lim/|trial|) (I − t̂t̂ᵀ)` while it slips. In
+//! the tangent only, a contact within 10⁻¹⁰ of the largest load of closing
+//! counts as closed, and a slipping one keeps 10⁻³ `K_s` along t̂: either
+//! exact choice can make the Newton step a mechanism that the line search
+//! cuts back to the nearest kink step after step; the residual keeps the
+//! exact law, so the solution does not change. The frame has converged when no limit moves by
+//! more than 10⁻¹² of the largest applied force and the Newton solve is at
+//! `10⁻¹⁴ ‖F‖`. At the end of the frame the shear offset is moved so that
+//! the elastic law gives the frame's shear force (a separated contact's is
+//! reset, as in the dynamic engine). Bond breakage by sequential
+//! break-and-resolve: after the contact laws have converged, the intact bond
 //! with the largest stress-to-strength ratio at or above 1 breaks (ties: the
-//! lower bond id), the state is re-solved (PCG, below), the active set re-solved,
-//! and so on until no bond is over its strength. `step_in_frame` of a break
-//! is its order in the frame (0, 1, …). Stresses and crack kinds use the
-//! same functions as the dynamic engine ([`ParallelBond::check`],
-//! [`ContactBond::crack`]).
+//! lower bond id), the state is re-solved, and so on until no bond is over
+//! its strength. `step_in_frame` of a break is its order in the frame (0,
+//! 1, …). Stresses and crack kinds use the same functions as the dynamic
+//! engine ([`ParallelBond::check`], [`ContactBond::crack`]).
 //!
 //! **Linear solves** ([`pcg`], [`factor`]). The sparsity pattern (every
 //! lattice pair, 6×6 blocks) is fixed: one symbolic analysis (AMD). One
@@ -70,16 +83,13 @@
 //! iterations, or when the iterations since the last factorisation exceed
 //! `factor_cost_iterations` (20, ≈ factorisation / solve time at
 //! 10×10×20): a fixed count, not a clock, so output does not depend on
-//! timing. The active set flips every violation at once (semi-smooth
-//! Newton); a flip back to a contact state already seen since the last
-//! break is chatter: from then on only the violations within a factor 2 of
-//! the largest flip, then only the largest; a contact that flipped
-//! [`MAX_FLIPS`] times keeps its state (hysteresis) and is counted in
-//! `frozen_contacts`, and its frame is reported unconverged. The cap
-//! (`max_active_set_iterations`) ends any remaining loop with a report.
+//! timing. While contacts slip, each Newton step's PCG stops at
+//! `min(10⁻³, ‖r‖/‖F‖) ‖r‖` (inexact Newton with superlinear forcing).
+//! The cap (`max_limit_iterations` Tresca solves per break round) ends
+//! a slip-limit iteration that does not settle with an unconverged report.
 //!
-//! **Reports.** `steps` = number of linear solves rounds (active-set and
-//! break iterations), `unbalanced_ratio` = `‖K u − F‖/max ‖F‖` (net
+//! **Reports.** `steps` = number of Tresca solves (slip-limit and break
+//! iterations), `unbalanced_ratio` = `‖K u − F‖/max ‖F‖` (net
 //! generalised force, moments divided by R, over the largest applied load
 //! of the run so far: the dry state's zero load is measured against the
 //! run's force scale), kinetic energy 0.
@@ -89,6 +99,7 @@
 #![allow(clippy::needless_range_loop)]
 
 mod active_set;
+mod anderson;
 mod factor;
 mod pcg;
 mod rigid_modes;
@@ -112,29 +123,49 @@ use crate::vec3::{V3, add, cross, dot, norm, scale, sub};
 /// `K`'s rigid-mode energy is ~10⁻¹⁵ k).
 pub const DEFAULT_GROUNDING: f64 = 1e-10;
 
-/// A frame is reported converged when the active set converged and the
+/// A frame is reported converged when the slip limits settled and the
 /// relative residual is below this.
 pub const RESIDUAL_TOLERANCE: f64 = 1e-9;
 
 /// PCG stops once the (rigid-mode-free) residual is below this fraction
 /// of the applied load.
 const SOLVE_TOLERANCE: f64 = 1e-14;
-/// Restarts of PCG from the true residual before a solve gives up.
-const MAX_RESTARTS: usize = 6;
-
-/// Active-set damping after a cycle: see [`Solver::update_active_set`].
-const FLIP_FRACTION: f64 = 0.5;
-/// A contact flips at most this often between two breaks; then it keeps
-/// its state (see [`Solver::update_active_set`]).
-const MAX_FLIPS: u8 = 16;
+/// Newton steps (each a PCG solve restarted from the true residual)
+/// before a solve gives up.
+const MAX_NEWTON_STEPS: usize = 60;
+/// Consecutive Newton steps that do not halve the residual before a
+/// frictional solve is taken to be at its round-off floor.
+const NEWTON_STALLS: usize = 20;
+/// Inexact Newton: the tangent solve stops at this fraction of the
+/// current residual.
+const NEWTON_FORCING: f64 = 1e-3;
+/// Width of the stiff-side band at a contact's opening kink, as a fraction
+/// of the frame's largest load (changes the Newton path, not the solution;
+/// a wider band stalls Newton on contacts that end just open, since their
+/// tangent then has a spring the law does not).
+const KINK_FRACTION: f64 = 1e-10;
+/// Stiffness left along the slip direction in a slipping contact's tangent,
+/// as a fraction of `K_s`: the exact tangent is 0 there, and a particle held
+/// in that direction only by slipping contacts would make the Newton step
+/// a mechanism (grounded at ε k: a huge step the line search must cut back
+/// to the first kink, step after step). The residual keeps the exact law,
+/// so this changes the Newton path only.
+const SLIP_REGULARISATION: f64 = 1e-3;
+/// Armijo fraction of the predicted energy decrease a step must achieve.
+const ARMIJO: f64 = 1e-4;
+/// Energy differences below this fraction of the summed magnitudes are
+/// round-off (the line search then accepts).
+const ENERGY_ROUNDOFF: f64 = 1e-13;
+/// Backtracking steps of one line search.
+const LINE_SEARCH_STEPS: usize = 30;
 
 /// Settings of the static engine.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StaticSettings {
     /// Grounding spring ε (see the module documentation).
     pub grounding: f64,
-    /// Cap on active-set iterations between two breaks.
-    pub max_active_set_iterations: u64,
+    /// Cap on Tresca solves (slip-limit iterations) between two breaks.
+    pub max_limit_iterations: u64,
     /// Refactorise `K0 := K` when one solve needs more PCG iterations
     /// than this (see [`pcg`]).
     pub refactor_after: u64,
@@ -149,7 +180,7 @@ impl Default for StaticSettings {
     fn default() -> Self {
         Self {
             grounding: DEFAULT_GROUNDING,
-            max_active_set_iterations: 200,
+            max_limit_iterations: 200,
             refactor_after: 30,
             factor_cost_iterations: 20,
         }
@@ -164,16 +195,13 @@ pub struct StaticCounters {
     pub solves: u64,
     /// PCG iterations (operator applications).
     pub pcg_iterations: u64,
-    pub active_set_iterations: u64,
-    /// Active-set iterations that returned to an earlier contact state
-    /// (chatter): from then on the frame flips only the largest violations.
-    pub active_set_cycles: u64,
-    /// Frames whose active set hit the iteration cap (reported unconverged).
-    pub active_set_capped: u64,
-    /// Contacts left violating their law (open in compression, closed in
-    /// tension, stick outside / slip inside the cone) because the chatter
-    /// guard froze them; such a frame is reported unconverged.
-    pub frozen_contacts: u64,
+    /// Newton solves at frozen slip limits (one per slip-limit iteration).
+    pub tresca_solves: u64,
+    /// Line-search evaluations of the frictional Newton solve.
+    pub line_search_steps: u64,
+    /// Break rounds whose slip-limit iteration hit the cap (the frame is
+    /// reported unconverged).
+    pub limit_iterations_capped: u64,
     pub frames: u64,
     pub breaks: u64,
     /// Time spent in numeric factorisations [s].
@@ -216,8 +244,8 @@ impl StaticRelaxation {
 
     /// The counters as run-summary effects (work = count; time where one
     /// is measured): factorisations, preconditioner solves, PCG iterations,
-    /// active-set iterations, chatter cycles detected, frames whose active
-    /// set hit the cap, bonds broken.
+    /// Tresca solves, line-search steps, break rounds whose slip-limit
+    /// iteration hit the cap, bonds broken.
     pub fn effect_counters(&self) -> Vec<protocol::EffectCounter> {
         let c = self.counters();
         let e = |name: &str, work: u64, time_s: f64| protocol::EffectCounter {
@@ -230,10 +258,13 @@ impl StaticRelaxation {
             e("static_factorisations", c.factorisations, c.factor_time_s),
             e("static_solves", c.solves, c.solve_time_s),
             e("static_pcg_iterations", c.pcg_iterations, 0.0),
-            e("static_active_set_iterations", c.active_set_iterations, 0.0),
-            e("static_active_set_cycles", c.active_set_cycles, 0.0),
-            e("static_active_set_capped", c.active_set_capped, 0.0),
-            e("static_frozen_contacts", c.frozen_contacts, 0.0),
+            e("static_tresca_solves", c.tresca_solves, 0.0),
+            e("static_line_search_steps", c.line_search_steps, 0.0),
+            e(
+                "static_limit_iterations_capped",
+                c.limit_iterations_capped,
+                0.0,
+            ),
             e("static_breaks", c.breaks, 0.0),
         ]
     }
@@ -276,18 +307,17 @@ impl StaticRelaxation {
 struct PairDir {
     /// Contact closed (bears compression; irrelevant while a contact bond holds).
     closed: Vec<bool>,
-    /// Closed frictional contact slipping this frame.
-    slip: Vec<bool>,
-    /// Shear offset committed at the end of the last frame.
+    /// Shear offset committed at the end of the last frame: a closed
+    /// contact's elastic trial shear force is `−K_s (δ_s − s0)`.
     s0: Vec<V3>,
-    /// Shear offset of the current iterate: the contact's shear force is
-    /// `−K_s (δ_s − s)`; a slipping contact has `s` moved (return mapping)
-    /// so that this force is `μ F_n t̂`.
-    s_iter: Vec<V3>,
-    /// Shear force of a slipping contact on the upper particle [N].
-    slip_force: Vec<V3>,
-    /// State flips since the last break (chatter guard).
-    flips: Vec<u8>,
+    /// Slip limit `μ F_n` of a closed frictional contact [N], frozen
+    /// during one Newton solve (Tresca) and updated between them (Coulomb).
+    limit: Vec<f64>,
+    /// The contact slipped at the last linearisation: its shear tangent is
+    /// `slip_c (I − t̂ t̂ᵀ)` in the tangent plane, t̂ = `slip_dir`.
+    slip: Vec<bool>,
+    slip_c: Vec<f64>,
+    slip_dir: Vec<V3>,
 }
 
 /// Forces of one pair from the linearised laws.
@@ -305,6 +335,9 @@ struct PairForces {
     /// Tangential relative displacement of the contact points [m].
     delta_s: V3,
     overlap: f64,
+    /// Elastic energy of the pair's laws at this state [J] (the Tresca
+    /// shear's is the Huber function whose gradient is the return mapping).
+    energy: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -344,6 +377,8 @@ struct Solver {
     x: Vec<f64>,
     w: Vec<f64>,
     basis: [[M12; 4]; 3],
+    /// Contact-point kinematics `δ = B q` per direction (the slip tangent).
+    shear_kin: [[[f64; 12]; 3]; 3],
     theta: Vec<V3>,
     pairs: [PairDir; 3],
     /// Translation / rotation held (per particle).
@@ -351,13 +386,23 @@ struct Solver {
     held_t: Vec<bool>,
     clusters: Vec<Cluster>,
     r: Vec<f64>,
+    /// Residual at the start of a Newton step (the line search's slope).
+    r_start: Vec<f64>,
+    /// Projected load of the current step (the energy's work term).
+    load_q: Vec<f64>,
+    /// Force band around a contact law's kink inside which the tangent
+    /// takes the stiffer side [N] ([`KINK_FRACTION`] of the frame's
+    /// largest load).
+    kink_n: f64,
     counters: StaticCounters,
     grounding: f64,
     refactor_after: u64,
     factor_cost: u64,
-    /// Violations left at contacts frozen by the chatter guard after the
-    /// last active-set update.
-    frozen_violations: usize,
+    /// Acceleration of the Coulomb fixed point on the slip limits.
+    anderson: anderson::Anderson,
+    /// Slip limits before / after one fixed-point update (per slot).
+    lim_x: Vec<f64>,
+    lim_g: Vec<f64>,
     /// `k_max` of the grounding spring (set at the first assembly).
     ground_k: f64,
     /// PCG iterations since the last factorisation.
@@ -391,6 +436,8 @@ fn basis(d: usize) -> [M12; 4] {
 const CODE_NORMAL: u8 = 1;
 const CODE_SHEAR: u8 = 2;
 const CODE_BOND: u8 = 4;
+/// A frictional contact slipping at the linearisation (tangent, not K_s).
+const CODE_SLIP: u8 = 8;
 
 fn solve3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
@@ -444,13 +491,14 @@ impl Solver {
         let factor = Factor::analyse(&col_ptr, &row_idx)?;
         let p = &dem.params;
         let pair_dir = || PairDir {
-            // Touching at the reference state: the active set opens those in tension.
+            // Touching at the reference state: the first tangent is the closed one.
             closed: vec![true; n],
-            slip: vec![false; n],
             s0: vec![[0.0; 3]; n],
-            s_iter: vec![[0.0; 3]; n],
-            slip_force: vec![[0.0; 3]; n],
-            flips: vec![0; n],
+            // All stick at the start: the first solve is the linear one.
+            limit: vec![f64::INFINITY; n],
+            slip: vec![false; n],
+            slip_c: vec![0.0; n],
+            slip_dir: vec![[0.0; 3]; n],
         };
         Ok(Self {
             dims: l.dims,
@@ -481,12 +529,16 @@ impl Solver {
             x: vec![0.0; ndof],
             w: vec![0.0; ndof],
             basis: [basis(0), basis(1), basis(2)],
+            shear_kin: std::array::from_fn(|d| timestep::contact_kinematics(AXES[d], 1.0).0),
             theta: vec![[0.0; 3]; n],
             pairs: [pair_dir(), pair_dir(), pair_dir()],
             held_u: vec![false; n],
             held_t: vec![false; n],
             clusters: Vec::new(),
             r: vec![0.0; ndof],
+            r_start: vec![0.0; ndof],
+            load_q: Vec::new(),
+            kink_n: 0.0,
             counters: StaticCounters::default(),
             grounding: settings.grounding,
             refactor_after: settings.refactor_after,
@@ -494,7 +546,9 @@ impl Solver {
             since_factor: 0,
             load_scale_sq: 0.0,
             ground_k: 0.0,
-            frozen_violations: 0,
+            anderson: anderson::Anderson::default(),
+            lim_x: Vec::new(),
+            lim_g: Vec::new(),
         })
     }
 
@@ -520,9 +574,10 @@ impl Solver {
     /// Refresh the stiffness codes of the current state (and its clusters
     /// when they changed); factorise `K0` if there is none yet or the held
     /// DOFs changed.
-    fn prepare(&mut self, dem: &Dem) -> Result<(), String> {
+    fn prepare(&mut self, dem: &Dem) -> Result<bool, String> {
         let sig = self.signature(dem);
-        if sig != self.codes || self.clusters_stale {
+        let changed = sig != self.codes;
+        if changed || self.clusters_stale {
             self.codes = sig;
             self.build_clusters(dem);
             self.clusters_stale = false;
@@ -533,7 +588,7 @@ impl Solver {
         if !ready || held_changed {
             self.refactor(dem)?;
         }
-        Ok(())
+        Ok(changed)
     }
 
     /// `K0 := K` of the current state (codes refreshed by [`Self::prepare`]).
@@ -612,20 +667,31 @@ impl Solver {
             overlap,
             ..Default::default()
         };
-        if code & CODE_NORMAL != 0 {
-            f.contact_normal = self.kn * overlap;
-        }
-        if code & CODE_SHEAR != 0 {
+        let cb_holds = self.cb.is_some() && intact;
+        // A contact bond also holds tension; a bare contact only pushes.
+        let squeeze = if cb_holds { overlap } else { overlap.max(0.0) };
+        f.contact_normal = self.kn * squeeze;
+        f.energy = 0.5 * self.kn * squeeze * squeeze;
+        if cb_holds || self.mu > 0.0 {
             // A contact bond's offset stays 0: its shear is total-form.
-            f.contact_shear = scale(sub(ds, pd.s_iter[p]), -self.ks);
-        } else if code & CODE_NORMAL != 0 && pd.slip[p] {
-            f.contact_shear = pd.slip_force[p];
+            let trial = scale(sub(ds, pd.s0[p]), -self.ks);
+            let tn = norm(trial);
+            let lim = pd.limit[p];
+            if cb_holds || tn <= lim {
+                f.contact_shear = trial;
+                f.energy += 0.5 * tn * tn / self.ks;
+            } else {
+                // Tresca at the frozen limit: radial return onto the cone.
+                f.contact_shear = scale(trial, lim / tn);
+                f.energy += (lim * tn - 0.5 * lim * lim) / self.ks;
+            }
         }
         if code & CODE_BOND != 0
             && let Some(pb) = self.pb
         {
             f.bond_normal = pb.normal_n_m * overlap;
             f.bond_shear = scale(ds, -pb.shear_n_m);
+            f.energy += 0.5 * (pb.normal_n_m * overlap * overlap + pb.shear_n_m * dot(ds, ds));
             if self.rotation {
                 let phi = sub(self.theta[q], self.theta[p]);
                 let pn = phi[d];
@@ -635,6 +701,7 @@ impl Solver {
                     add(scale(e, pb.twisting_nm * pn), scale(ps, pb.bending_nm)),
                     -1.0,
                 );
+                f.energy += 0.5 * (pb.twisting_nm * pn * pn + pb.bending_nm * dot(ps, ps));
             }
         }
         let shear = add(f.contact_shear, f.bond_shear);
@@ -672,13 +739,58 @@ impl Solver {
         }
     }
 
-    /// Solve the current stiffness state to equilibrium: PCG on the true
-    /// (ungrounded) law from the current state, preconditioned by `K0⁻¹`;
-    /// `K0 := K` when PCG needs more than `refactor_after` iterations. The
-    /// residual is recomputed from the force laws after every PCG run
-    /// (restart), so the answer is the law's equilibrium, not the
-    /// recurrence's.
-    fn solve_round(&mut self, dem: &mut Dem) -> Result<(), String> {
+    /// The load in `q` units with the rigid-body part of every cluster and
+    /// the held DOFs removed (the load the residual balances).
+    fn projected_load(&self, dem: &Dem, out: &mut Vec<f64>) {
+        out.clear();
+        out.resize(6 * self.n, 0.0);
+        for (p, f) in dem.particles.external_force_n.iter().enumerate() {
+            out[6 * p..6 * p + 3].copy_from_slice(f);
+        }
+        self.project(dem, out, None, true);
+        for (dof, v) in out.iter_mut().enumerate() {
+            if self.held(dof) {
+                *v = 0.0;
+            }
+        }
+    }
+
+    /// Total potential energy `Σ U_pair − load · q` [J] of the current
+    /// state, and a scale of its round-off (the sum of magnitudes).
+    fn energy(&self, dem: &Dem, load: &[f64]) -> (f64, f64) {
+        let mut e = 0.0;
+        let mut mag = 0.0;
+        for d in 0..3 {
+            for p in 0..self.n {
+                if self.slot_exists(d, p) {
+                    let u = self.pair_forces(dem, d, p).energy;
+                    e += u;
+                    mag += u.abs();
+                }
+            }
+        }
+        let (u, th) = (&dem.particles.displacement_m, &self.theta);
+        for p in 0..self.n {
+            for k in 0..3 {
+                let w = load[6 * p + k] * u[p][k] + load[6 * p + 3 + k] * self.radius * th[p][k];
+                e -= w;
+                mag += w.abs();
+            }
+        }
+        (e, mag)
+    }
+
+    /// Solve the current contact state to equilibrium: Newton on the
+    /// true (ungrounded) force laws from the current state, each step a
+    /// PCG solve of the tangent preconditioned by `K0⁻¹`; `K0 := K` when
+    /// PCG needs more than `refactor_after` iterations. With the open/closed
+    /// set and the slip limits frozen the laws are the gradient of a convex
+    /// energy (springs, and the Huber-like Tresca shear), so a step is cut
+    /// back by a line search on that energy's directional derivative
+    /// `−x · r(α x)` and the iteration cannot cycle. Without slip the law is
+    /// linear and this is PCG restarted from the true residual.
+    fn solve_round(&mut self, dem: &mut Dem, max_steps: usize) -> Result<bool, String> {
+        let mut nonlinear = self.linearise(dem);
         self.prepare(dem)?;
         let fnorm = dem
             .particles
@@ -689,21 +801,36 @@ impl Solver {
             .sqrt();
         let tol = SOLVE_TOLERANCE * fnorm;
         let mut r = std::mem::take(&mut self.r);
+        let mut r_start = std::mem::take(&mut self.r_start);
+        let mut load = std::mem::take(&mut self.load_q);
         let mut x = std::mem::take(&mut self.x);
         let mut work = std::mem::take(&mut self.pcg);
         let mut last = self.true_residual(dem, &mut r);
         let mut result = Ok(());
-        for _ in 0..MAX_RESTARTS {
+        let mut stalls = 0;
+        let mut solved = false;
+        for _ in 0..max_steps {
             if last <= tol || last == 0.0 || !last.is_finite() {
+                solved = true;
                 break;
             }
-            let exact = self.factored == self.codes;
+            let exact = self.factored == self.codes && !nonlinear;
             let cap = if exact {
                 20
             } else {
                 self.refactor_after.max(1)
             };
+            // Inexact Newton: the tangent solve need only be as accurate
+            // as the step is far from the solution (superlinear forcing).
+            let ptol = if nonlinear {
+                tol.max(NEWTON_FORCING.min(last / fnorm) * last)
+            } else {
+                tol
+            };
             x.fill(0.0);
+            r_start.clone_from(&r);
+            self.projected_load(dem, &mut load);
+            let e0 = self.energy(dem, &load).0;
             let Some(mut factor) = self.factor.take() else {
                 break;
             };
@@ -712,7 +839,7 @@ impl Solver {
             let out = pcg::solve(
                 &mut x,
                 &mut r,
-                tol,
+                ptol,
                 cap,
                 &mut work,
                 |v, o| self.apply_k(v, o),
@@ -733,10 +860,22 @@ impl Solver {
             self.counters.pcg_iterations += out.iterations;
             self.since_factor += out.iterations;
             self.apply_correction(dem, &x);
-            let rn = self.true_residual(dem, &mut r);
+            let mut rn = self.true_residual(dem, &mut r);
+            rn = self.line_search(dem, &x, &r_start, &mut r, rn, (e0, &load));
             if rn <= tol {
+                solved = true;
                 break;
             }
+            // The tangent at the new state, for the next step.
+            let was_nonlinear = nonlinear;
+            nonlinear = self.linearise(dem);
+            let relinearised = match self.prepare(dem) {
+                Ok(changed) => changed,
+                Err(e) => {
+                    result = Err(e);
+                    break;
+                }
+            };
             if !out.converged && !exact {
                 // K0 is too far from K: make it K and go on from here.
                 if let Err(e) = self.refactor(dem) {
@@ -744,20 +883,85 @@ impl Solver {
                     break;
                 }
             } else if rn >= 0.5 * last {
-                // Round-off floor of the force laws.
-                break;
+                // Round-off floor of the force laws — at once if the laws
+                // were linear over the step, else after a few steps (a
+                // Newton solve may progress slowly while states settle).
+                stalls += 1;
+                let linear = !was_nonlinear && !nonlinear && !relinearised;
+                if linear || stalls >= NEWTON_STALLS {
+                    solved = true;
+                    break;
+                }
+            } else {
+                stalls = 0;
             }
             last = rn;
         }
         // Amortisation: K0 drifted from K far enough that the iterations
         // it costs have paid for a factorisation of the current state.
-        if result.is_ok() && self.since_factor > self.factor_cost && self.factored != self.codes {
+        if result.is_ok()
+            && self.since_factor > self.factor_cost
+            && (self.factored != self.codes || nonlinear)
+        {
             result = self.refactor(dem);
         }
         self.r = r;
+        self.r_start = r_start;
+        self.load_q = load;
         self.x = x;
         self.pcg = work;
-        result
+        result.map(|()| solved)
+    }
+
+    /// Backtrack the Newton step `x` (already applied; residual `r`) until
+    /// the energy decreases by the Armijo fraction of the predicted
+    /// `α x · r0` (within its round-off); quadratic interpolation, α cut
+    /// to [0.1, 0.5] of the last. The laws are the energy's gradient, so a
+    /// descent direction always has such an α and the solve cannot cycle.
+    /// Returns the residual norm.
+    fn line_search(
+        &mut self,
+        dem: &mut Dem,
+        x: &[f64],
+        r0: &[f64],
+        r: &mut [f64],
+        rn: f64,
+        (e0, load): (f64, &[f64]),
+    ) -> f64 {
+        let d0 = pcg::dot(x, r0);
+        if d0.is_nan() || d0 <= 0.0 {
+            return rn;
+        }
+        let accept =
+            |e: f64, mag: f64, alpha: f64| e <= e0 - ARMIJO * alpha * d0 + ENERGY_ROUNDOFF * mag;
+        let (mut e, mag) = self.energy(dem, load);
+        if accept(e, mag, 1.0) {
+            return rn;
+        }
+        let mut alpha: f64 = 1.0;
+        let mut step = vec![0.0; x.len()];
+
+        for _ in 0..LINE_SEARCH_STEPS {
+            // Minimiser of the quadratic through e0, slope −d0 and e(α).
+            let q = alpha * alpha * d0 / (2.0 * (e - e0 + alpha * d0));
+            let next = if q.is_finite() {
+                q.clamp(0.1 * alpha, 0.5 * alpha)
+            } else {
+                0.5 * alpha
+            };
+            for (s, v) in step.iter_mut().zip(x) {
+                *s = (next - alpha) * v;
+            }
+            self.apply_correction(dem, &step);
+            alpha = next;
+            self.counters.line_search_steps += 1;
+            let (en, mag) = self.energy(dem, load);
+            e = en;
+            if accept(e, mag, alpha) {
+                break;
+            }
+        }
+        self.true_residual(dem, r)
     }
 
     /// The intact bond most over its strength: (ratio, d, p), ties to the
@@ -904,70 +1108,60 @@ impl Relaxation for StaticRelaxation {
             s.held_u[p] = dem.particles.inverse_mass_kg[p] == 0.0;
             s.held_t[p] = !s.rotation || dem.particles.inverse_inertia[p] == 0.0;
         }
-        let tol = 1e-12
-            * dem
-                .particles
-                .external_force_n
-                .iter()
-                .map(|f| norm(*f))
-                .fold(0.0, f64::max);
+        let fmax = dem
+            .particles
+            .external_force_n
+            .iter()
+            .map(|f| norm(*f))
+            .fold(0.0, f64::max);
+        let tol = 1e-12 * fmax;
+        // Elastic predictor: the frame's first solve lets every contact
+        // stick (infinite limits); the Coulomb iteration then lowers them
+        // to μ F_n. Starting from the last frame's limits instead would let
+        // a contact that was open there close without friction, a sliding
+        // mechanism until the next update.
+        for pd in &mut s.pairs {
+            pd.limit.fill(f64::INFINITY);
+        }
+        s.kink_n = KINK_FRACTION * fmax;
         let mut steps = 0u64;
         let mut broken = 0u32;
-        let mut active_ok;
+        let mut settled;
         let mut interrupted = false;
         loop {
-            active_ok = false;
-            // Chatter guard: a flip that returns to a contact state seen
-            // since the last break makes the iteration more conservative —
-            // first only the violations within a factor 2 of the largest,
-            // then only the largest — and the cap ends it with a report.
-            let mut seen: Vec<u64> = Vec::new();
-            let mut settled = false;
-            let mut fraction = 0.0;
-            for pd in &mut s.pairs {
-                pd.flips.fill(0);
-            }
-            for _ in 0..self.settings.max_active_set_iterations.max(1) {
+            settled = false;
+            // A break makes the slip-limit map a different one.
+            s.anderson.reset();
+            for _ in 0..self.settings.max_limit_iterations.max(1) {
                 if protocol::interrupt::requested() {
                     interrupted = true;
                     break;
                 }
-                if let Err(e) = s.solve_round(dem) {
-                    self.last_error = Some(e);
-                    let mut out = failed(dem);
-                    out.steps = steps;
-                    out.bonds_broken = broken;
-                    return out;
-                }
+                let solved = match s.solve_round(dem, MAX_NEWTON_STEPS) {
+                    Ok(v) => v,
+                    Err(e) => {
+                        self.last_error = Some(e);
+                        let mut out = failed(dem);
+                        out.steps = steps;
+                        out.bonds_broken = broken;
+                        return out;
+                    }
+                };
                 steps += 1;
-                s.counters.active_set_iterations += 1;
-                let (changed, flips) = s.update_active_set(dem, tol, fraction);
-
-                if !changed {
+                s.counters.tresca_solves += 1;
+                if !s.update_limits(dem, tol) && solved {
                     settled = true;
-                    active_ok = s.frozen_violations == 0;
-                    if !active_ok {
-                        s.counters.frozen_contacts += s.frozen_violations as u64;
-                    }
                     break;
-                }
-                if flips > 0 {
-                    let h = s.contact_state_hash();
-                    if seen.contains(&h) {
-                        s.counters.active_set_cycles += 1;
-                        fraction = if fraction == 0.0 { FLIP_FRACTION } else { 1.0 };
-                    }
-                    seen.push(h);
                 }
             }
             if interrupted {
                 break;
             }
             if !settled {
-                // The cap left states updated after the last solve: solve
+                // The cap left limits updated after the last solve: solve
                 // them, so that the reported state and residual agree.
-                s.counters.active_set_capped += 1;
-                if let Err(e) = s.solve_round(dem) {
+                s.counters.limit_iterations_capped += 1;
+                if let Err(e) = s.solve_round(dem, MAX_NEWTON_STEPS) {
                     self.last_error = Some(e);
                 }
             }
@@ -991,7 +1185,7 @@ impl Relaxation for StaticRelaxation {
         RelaxOutcome {
             steps,
             unbalanced_ratio: ratio,
-            converged: active_ok && ratio < RESIDUAL_TOLERANCE,
+            converged: settled && ratio < RESIDUAL_TOLERANCE,
             kinetic_energy_j: 0.0,
             max_displacement_m: dem.max_displacement_m(),
             bonds_broken: broken,

@@ -210,12 +210,89 @@ fn frictional_contacts_slip_at_mu_fn_and_open_in_tension() {
                     at_limit += 1;
                 }
             } else {
+                // Open: no overlap, and no friction to within the slip
+                // iteration's tolerance (10⁻¹² of the largest load).
                 assert!(overlap <= 0.0, "open contact {dir}/{p} overlaps");
-                assert_eq!(f_s, 0.0);
+                assert!(f_s <= 1e-12 * 3e-9, "open contact {dir}/{p}: |F_s| {f_s}");
             }
         }
     }
     assert!(at_limit > 0, "the load was meant to make contacts slip");
+}
+
+#[test]
+fn frictional_bonded_lattice_breaks_into_a_coulomb_equilibrium() {
+    // Law: Coulomb friction with breaking parallel bonds (Table 1 as is,
+    // μ = 0.5): after every frame — a load that breaks bonds, a larger
+    // one, then half of it (unloading: slip is path-dependent) — each free
+    // particle is in force balance to round-off, every closed contact has
+    // |F_s| ≤ μ F_n with some exactly at the limit (slipping), and no
+    // contact carries tension. (This is the case whose slip fixed point
+    // never converged: every break round hit the active-set cap.)
+    let dims = [4, 4, 6];
+    let fs = 1e-7;
+    let load = drying_load(dims, fs);
+    let mut s = dem(dims, ALUMINA, &[], fs);
+    let (kn, mu) = (
+        s.params.contact.normal_stiffness_n_m,
+        s.params.contact.friction,
+    );
+    assert_eq!(mu, 0.5, "Table 1 friction");
+    let mut engine = StaticRelaxation::new(StaticSettings::default());
+    let l = s.lattice.clone();
+    let mut total_breaks = 0;
+    let mut at_limit = 0;
+    for factor in [1.0, 1.5, 0.5] {
+        for (f, l0) in s.particles.external_force_n.iter_mut().zip(&load) {
+            *f = l0.map(|v| v * factor);
+        }
+        let (out, breaks) = solve_static(&mut s, &mut engine);
+        total_breaks += breaks.len();
+        assert!(out.converged, "load ×{factor}: {out:?}");
+        let fmax = s
+            .particles
+            .external_force_n
+            .iter()
+            .map(|f| norm(*f))
+            .fold(0.0, f64::max);
+        let imbalance = engine.particle_imbalance(&s).unwrap();
+        for (p, (f, _)) in imbalance.iter().enumerate() {
+            assert!(
+                norm(*f) < 1e-10 * fmax,
+                "load ×{factor}, particle {p}: net force {f:?}"
+            );
+        }
+        for dir in 0..3 {
+            for p in 0..l.particle_count {
+                if !l.slot_has_bond(dir, p) {
+                    continue;
+                }
+                let q = p + l.strides[dir];
+                let overlap =
+                    -(s.particles.displacement_m[q][dir] - s.particles.displacement_m[p][dir]);
+                let f_s = norm(s.bonds.dirs[dir].contact_shear_n[p]);
+                if engine.contact_closed(dir, p).unwrap() {
+                    let limit = mu * kn * overlap;
+                    assert!(overlap >= 0.0, "closed contact {dir}/{p} in tension");
+                    assert!(
+                        f_s <= limit * (1.0 + 1e-9) + 1e-12 * fmax,
+                        "load ×{factor}, pair {dir}/{p}: |F_s| {f_s} > μ F_n {limit}"
+                    );
+                    if limit > 1e-6 * fmax && f_s >= limit * (1.0 - 1e-9) {
+                        at_limit += 1;
+                    }
+                } else {
+                    // Open: no overlap, and no friction to within the slip
+                    // iteration's tolerance (10⁻¹² of the largest load).
+                    assert!(overlap <= 0.0, "open contact {dir}/{p} overlaps");
+                    assert!(f_s <= 1e-12 * fmax, "open contact {dir}/{p}: |F_s| {f_s}");
+                }
+            }
+        }
+    }
+    assert!(total_breaks > 0, "the load was meant to break bonds");
+    assert!(at_limit > 0, "the load was meant to make contacts slip");
+    eprintln!("{total_breaks} breaks, {at_limit} contacts at the limit");
 }
 
 #[test]

@@ -13,13 +13,17 @@ impl Solver {
         let cb_holds = self.cb.is_some() && intact;
         if cb_holds {
             c |= CODE_NORMAL | CODE_SHEAR;
-        } else if pd.closed[p] {
-            c |= CODE_NORMAL;
-            // A slipping contact has no shear stiffness: its force μ F_n t̂
-            // is a load (keeping K_s would contract at K_s/(K_s + k̄_s A),
-            // 0.996 for Table 1).
-            if self.mu > 0.0 && !pd.slip[p] {
+        } else {
+            if pd.closed[p] {
+                c |= CODE_NORMAL;
+            }
+            // Tresca shear: K_s while it sticks, the slip tangent while it
+            // slips, nothing at a zero limit (separated or unloaded).
+            if self.mu > 0.0 && !(pd.slip[p] && pd.slip_c[p] == 0.0) {
                 c |= CODE_SHEAR;
+                if pd.slip[p] {
+                    c |= CODE_SLIP;
+                }
             }
         }
         if self.pb.is_some() && intact {
@@ -69,7 +73,17 @@ impl Solver {
                     continue;
                 }
                 let code = self.code(d, p, dem.bonds.dirs[d].intact[p]);
-                let (a, b, twist, bend) = self.coefficients(code);
+                let (a, mut b, twist, bend) = self.coefficients(code);
+                // A slipping contact's tangent: c (I − t̂ t̂ᵀ) instead of K_s.
+                let slip = (code & CODE_SLIP != 0).then(|| {
+                    let c = self.pairs[d].slip_c[p];
+                    b += c - self.ks;
+                    let t = self.pairs[d].slip_dir[p];
+                    let bm = &self.shear_kin[d];
+                    let g: [f64; 12] =
+                        std::array::from_fn(|col| (0..3).map(|x| t[x] * bm[x][col]).sum::<f64>());
+                    (c, g)
+                });
                 if a == 0.0 && b == 0.0 && twist == 0.0 && bend == 0.0 {
                     continue;
                 }
@@ -84,10 +98,13 @@ impl Solver {
                         if gr < gc || self.held(gr) || self.held(gc) {
                             continue;
                         }
-                        let v = a * bs[0][r][c]
+                        let mut v = a * bs[0][r][c]
                             + b * bs[1][r][c]
                             + twist / r2 * bs[2][r][c]
                             + bend / r2 * bs[3][r][c];
+                        if let Some((cs, g)) = &slip {
+                            v += (SLIP_REGULARISATION * self.ks - cs) * g[r] * g[c];
+                        }
                         if v != 0.0 {
                             let at = self.pos(gr, gc, k);
                             self.values[at] += v;
@@ -169,7 +186,16 @@ impl Solver {
                 let delta = add(sub(uq, up), cross(e, add(rp, rq)));
                 let mut ds = delta;
                 ds[d] = 0.0;
-                let shear = scale(ds, -b);
+                let mut shear = scale(ds, -b);
+                if code & CODE_SLIP != 0 {
+                    // Slip tangent: c (I − t̂ t̂ᵀ) in place of K_s.
+                    let pd = &self.pairs[d];
+                    let t = pd.slip_dir[p];
+                    let along = scale(t, dot(ds, t));
+                    shear = add(shear, scale(ds, self.ks));
+                    shear = sub(shear, scale(sub(ds, along), pd.slip_c[p]));
+                    shear = sub(shear, scale(along, SLIP_REGULARISATION * self.ks));
+                }
                 let mut f = shear;
                 f[d] -= a * delta[d];
                 let phi = scale(sub(rq, rp), inv_r);
