@@ -130,6 +130,10 @@ pub const RESIDUAL_TOLERANCE: f64 = 1e-9;
 /// PCG stops once the (rigid-mode-free) residual is below this fraction
 /// of the applied load.
 const SOLVE_TOLERANCE: f64 = 1e-14;
+/// A linear step that does not halve a residual below this fraction of
+/// the load is at the force laws' round-off floor (above it, a slow step
+/// is progress: contacts near their kink).
+const ROUND_OFF_FLOOR: f64 = 1e-11;
 /// Newton steps (each a PCG solve restarted from the true residual)
 /// before a solve gives up.
 const MAX_NEWTON_STEPS: usize = 60;
@@ -780,16 +784,16 @@ impl Solver {
         (e, mag)
     }
 
-    /// Solve the current contact state to equilibrium: Newton on the
+    /// Solve the Tresca problem of the current slip limits: Newton on the
     /// true (ungrounded) force laws from the current state, each step a
     /// PCG solve of the tangent preconditioned by `K0⁻¹`; `K0 := K` when
-    /// PCG needs more than `refactor_after` iterations. With the open/closed
-    /// set and the slip limits frozen the laws are the gradient of a convex
-    /// energy (springs, and the Huber-like Tresca shear), so a step is cut
-    /// back by a line search on that energy's directional derivative
-    /// `−x · r(α x)` and the iteration cannot cycle. Without slip the law is
-    /// linear and this is PCG restarted from the true residual.
-    fn solve_round(&mut self, dem: &mut Dem, max_steps: usize) -> Result<bool, String> {
+    /// PCG needs more than `refactor_after` iterations. With the slip
+    /// limits frozen the laws are the gradient of a convex energy, so each
+    /// step is cut back by an Armijo line search on it ([`Self::line_search`])
+    /// and the iteration cannot cycle. With linear laws over a step this is
+    /// PCG restarted from the true residual. True if the solve reached the
+    /// tolerance (or the laws' round-off floor).
+    fn solve_round(&mut self, dem: &mut Dem) -> Result<bool, String> {
         let mut nonlinear = self.linearise(dem);
         self.prepare(dem)?;
         let fnorm = dem
@@ -809,7 +813,7 @@ impl Solver {
         let mut result = Ok(());
         let mut stalls = 0;
         let mut solved = false;
-        for _ in 0..max_steps {
+        for _ in 0..MAX_NEWTON_STEPS {
             if last <= tol || last == 0.0 || !last.is_finite() {
                 solved = true;
                 break;
@@ -888,7 +892,7 @@ impl Solver {
                 // Newton solve may progress slowly while states settle).
                 stalls += 1;
                 let linear = !was_nonlinear && !nonlinear && !relinearised;
-                if linear || stalls >= NEWTON_STALLS {
+                if (linear && rn <= ROUND_OFF_FLOOR * fnorm) || stalls >= NEWTON_STALLS {
                     solved = true;
                     break;
                 }
@@ -1137,7 +1141,7 @@ impl Relaxation for StaticRelaxation {
                     interrupted = true;
                     break;
                 }
-                let solved = match s.solve_round(dem, MAX_NEWTON_STEPS) {
+                let solved = match s.solve_round(dem) {
                     Ok(v) => v,
                     Err(e) => {
                         self.last_error = Some(e);
@@ -1161,7 +1165,7 @@ impl Relaxation for StaticRelaxation {
                 // The cap left limits updated after the last solve: solve
                 // them, so that the reported state and residual agree.
                 s.counters.limit_iterations_capped += 1;
-                if let Err(e) = s.solve_round(dem, MAX_NEWTON_STEPS) {
+                if let Err(e) = s.solve_round(dem) {
                     self.last_error = Some(e);
                 }
             }
