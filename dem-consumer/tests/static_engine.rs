@@ -156,6 +156,47 @@ fn static_solution_balances_force_and_moment_at_every_particle() {
     }
 }
 
+/// Law (Coulomb friction, compression-only contacts, exactly): every
+/// closed contact is in compression with `|F_s| ≤ μ F_n`, every open one
+/// has no overlap and no friction (to the slip iteration's tolerance,
+/// 10⁻¹² of `load_n`, the largest load). Returns how many contacts are at
+/// the limit (slipping). `F_n` uses the linear overlap the static engine
+/// solves for (the exact overlap differs by `|δ_s|²/4R`).
+fn coulomb_admissible(s: &Dem, engine: &StaticRelaxation, load_n: f64) -> usize {
+    let (kn, mu) = (
+        s.params.contact.normal_stiffness_n_m,
+        s.params.contact.friction,
+    );
+    let l = &s.lattice;
+    let mut at_limit = 0;
+    for dir in 0..3 {
+        for p in 0..l.particle_count {
+            if !l.slot_has_bond(dir, p) {
+                continue;
+            }
+            let q = p + l.strides[dir];
+            let overlap =
+                -(s.particles.displacement_m[q][dir] - s.particles.displacement_m[p][dir]);
+            let f_s = norm(s.bonds.dirs[dir].contact_shear_n[p]);
+            if engine.contact_closed(dir, p).unwrap() {
+                let limit = mu * kn * overlap;
+                assert!(overlap >= 0.0, "closed contact {dir}/{p} in tension");
+                assert!(
+                    f_s <= limit * (1.0 + 1e-9) + 1e-12 * load_n,
+                    "pair {dir}/{p}: |F_s| {f_s} > μ F_n {limit}"
+                );
+                if limit > 1e-6 * load_n && f_s >= limit * (1.0 - 1e-9) {
+                    at_limit += 1;
+                }
+            } else {
+                assert!(overlap <= 0.0, "open contact {dir}/{p} overlaps");
+                assert!(f_s <= 1e-12 * load_n, "open contact {dir}/{p}: |F_s| {f_s}");
+            }
+        }
+    }
+    at_limit
+}
+
 #[test]
 fn frictional_contacts_slip_at_mu_fn_and_open_in_tension() {
     // Law: Coulomb friction and compression-only contacts, exactly —
@@ -180,43 +221,14 @@ fn frictional_contacts_slip_at_mu_fn_and_open_in_tension() {
     let mut engine = StaticRelaxation::new(StaticSettings::default());
     let (out, _) = solve_static(&mut s, &mut engine);
     assert!(out.converged, "{out:?}");
-    assert!(out.steps > 1, "the active set must iterate: {out:?}");
+    assert!(out.steps > 1, "the slip limits must iterate: {out:?}");
     let imbalance = engine.particle_imbalance(&s).unwrap();
     for (p, (f, _)) in imbalance.iter().enumerate() {
         if s.particles.inverse_mass_kg[p] > 0.0 {
             assert!(norm(*f) < 1e-11 * 3e-9, "particle {p}: net force {f:?}");
         }
     }
-    let mut at_limit = 0;
-    for dir in 0..3 {
-        for p in 0..l.particle_count {
-            if !l.slot_has_bond(dir, p) {
-                continue;
-            }
-            let q = p + l.strides[dir];
-            let overlap =
-                -(s.particles.displacement_m[q][dir] - s.particles.displacement_m[p][dir]);
-            // Linear overlap: the law the static engine solves (the exact
-            // overlap differs by |δ_s|²/4R, ~2 % under this much sliding).
-            let f_n = 5.0 * overlap.max(0.0);
-            let f_s = norm(s.bonds.dirs[dir].contact_shear_n[p]);
-            if engine.contact_closed(dir, p).unwrap() {
-                assert!(overlap >= 0.0, "closed contact {dir}/{p} in tension");
-                assert!(
-                    f_s <= 0.5 * f_n * (1.0 + 1e-9),
-                    "pair {dir}/{p}: {f_s} > μ {f_n}"
-                );
-                if f_n > 0.0 && f_s >= 0.5 * f_n * (1.0 - 1e-9) {
-                    at_limit += 1;
-                }
-            } else {
-                // Open: no overlap, and no friction to within the slip
-                // iteration's tolerance (10⁻¹² of the largest load).
-                assert!(overlap <= 0.0, "open contact {dir}/{p} overlaps");
-                assert!(f_s <= 1e-12 * 3e-9, "open contact {dir}/{p}: |F_s| {f_s}");
-            }
-        }
-    }
+    let at_limit = coulomb_admissible(&s, &engine, 3e-9);
     assert!(at_limit > 0, "the load was meant to make contacts slip");
 }
 
@@ -228,18 +240,13 @@ fn frictional_bonded_lattice_breaks_into_a_coulomb_equilibrium() {
     // particle is in force balance to round-off, every closed contact has
     // |F_s| ≤ μ F_n with some exactly at the limit (slipping), and no
     // contact carries tension. (This is the case whose slip fixed point
-    // never converged: every break round hit the active-set cap.)
+    // never converged: every break round hit the old active set's cap.)
     let dims = [4, 4, 6];
     let fs = 1e-7;
     let load = drying_load(dims, fs);
     let mut s = dem(dims, ALUMINA, &[], fs);
-    let (kn, mu) = (
-        s.params.contact.normal_stiffness_n_m,
-        s.params.contact.friction,
-    );
-    assert_eq!(mu, 0.5, "Table 1 friction");
+    assert_eq!(s.params.contact.friction, 0.5, "Table 1 friction");
     let mut engine = StaticRelaxation::new(StaticSettings::default());
-    let l = s.lattice.clone();
     let mut total_breaks = 0;
     let mut at_limit = 0;
     for factor in [1.0, 1.5, 0.5] {
@@ -262,33 +269,7 @@ fn frictional_bonded_lattice_breaks_into_a_coulomb_equilibrium() {
                 "load ×{factor}, particle {p}: net force {f:?}"
             );
         }
-        for dir in 0..3 {
-            for p in 0..l.particle_count {
-                if !l.slot_has_bond(dir, p) {
-                    continue;
-                }
-                let q = p + l.strides[dir];
-                let overlap =
-                    -(s.particles.displacement_m[q][dir] - s.particles.displacement_m[p][dir]);
-                let f_s = norm(s.bonds.dirs[dir].contact_shear_n[p]);
-                if engine.contact_closed(dir, p).unwrap() {
-                    let limit = mu * kn * overlap;
-                    assert!(overlap >= 0.0, "closed contact {dir}/{p} in tension");
-                    assert!(
-                        f_s <= limit * (1.0 + 1e-9) + 1e-12 * fmax,
-                        "load ×{factor}, pair {dir}/{p}: |F_s| {f_s} > μ F_n {limit}"
-                    );
-                    if limit > 1e-6 * fmax && f_s >= limit * (1.0 - 1e-9) {
-                        at_limit += 1;
-                    }
-                } else {
-                    // Open: no overlap, and no friction to within the slip
-                    // iteration's tolerance (10⁻¹² of the largest load).
-                    assert!(overlap <= 0.0, "open contact {dir}/{p} overlaps");
-                    assert!(f_s <= 1e-12 * fmax, "open contact {dir}/{p}: |F_s| {f_s}");
-                }
-            }
-        }
+        at_limit += coulomb_admissible(&s, &engine, fmax);
     }
     assert!(total_breaks > 0, "the load was meant to break bonds");
     assert!(at_limit > 0, "the load was meant to make contacts slip");
