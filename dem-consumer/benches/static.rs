@@ -1,5 +1,5 @@
 //! Static-engine benchmark (not a test): frames per second, factorisations,
-//! PCG iterations and active-set iterations per frame, over a synthetic
+//! PCG iterations and Tresca solves per frame, over a synthetic
 //! drying (frictionless contacts: see the README on friction) and,
 //! optionally, over producer recordings.
 //!

@@ -98,8 +98,8 @@
 // blocks) at once; iterator chains would hide which DOF is which.
 #![allow(clippy::needless_range_loop)]
 
-mod active_set;
 mod anderson;
+mod contact_state;
 mod factor;
 mod pcg;
 mod rigid_modes;
