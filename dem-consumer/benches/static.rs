@@ -7,7 +7,9 @@
 //! short run; `-- --dims 20x20x40` to add a lattice; `-- --recording
 //! PATH.mcap` to replay a recording, repeatable; `-- --set key=value` to
 //! override a material key for the recordings, e.g. `contact.friction=0`;
-//! `-- --frames N` to replay only a recording's first N frames).
+//! `-- --frames N` to replay only a recording's first N frames;
+//! `-- --low-rank N` to cap the low-rank update of the factor at N columns,
+//! 0 = off; `-- --no-synthetic` to replay the recordings only).
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -34,8 +36,14 @@ struct Run {
     engine: StaticRelaxation,
 }
 
-fn relax_all(label: String, dims: [usize; 3], mut dem: Dem, msgs: &[Message]) -> Run {
-    let mut engine = StaticRelaxation::new(StaticSettings::default());
+fn relax_all(
+    label: String,
+    dims: [usize; 3],
+    mut dem: Dem,
+    msgs: &[Message],
+    settings: StaticSettings,
+) -> Run {
+    let mut engine = StaticRelaxation::new(settings);
     let (mut frames, mut breaks, mut unconverged) = (0, 0, 0);
     let t = Instant::now();
     for msg in msgs {
@@ -57,16 +65,16 @@ fn relax_all(label: String, dims: [usize; 3], mut dem: Dem, msgs: &[Message]) ->
     }
 }
 
-fn synthetic(dims: [usize; 3], frames: u64) -> Run {
+fn synthetic(dims: [usize; 3], frames: u64, settings: StaticSettings) -> Run {
     let m = source(ALUMINA, &["relaxation.engine=static", "contact.friction=0"])
         .resolve(R, FORCE_SCALE_N)
         .unwrap();
     let dem = Dem::new(Lattice::new(dims, R).unwrap(), m, 1).unwrap();
     let msgs = synthetic_drying(dims, FORCE_SCALE_N, frames);
-    relax_all("synthetic, μ = 0".into(), dims, dem, &msgs)
+    relax_all("synthetic, μ = 0".into(), dims, dem, &msgs, settings)
 }
 
-fn recording(path: &str, sets: &[String], max_frames: usize) -> Run {
+fn recording(path: &str, sets: &[String], max_frames: usize, settings: StaticSettings) -> Run {
     let mut src = protocol::transport::mcap::McapSource::open_file(std::path::Path::new(path))
         .unwrap_or_else(|e| panic!("{path}: {e}"));
     let mut msgs = Vec::new();
@@ -99,14 +107,14 @@ fn recording(path: &str, sets: &[String], max_frames: usize) -> Run {
     } else {
         format!("{name} {}", sets.join(" "))
     };
-    relax_all(label, dims, dem, &msgs)
+    relax_all(label, dims, dem, &msgs, settings)
 }
 
 fn row(r: &Run) {
     let c = r.engine.counters();
     let f = r.frames.max(1) as f64;
     println!(
-        "| {}×{}×{} | {} | {} | {:.2} | {:.2} | {} | {} | {:.1} | {:.1} | {:.0} ms | {:.2} ms | {} | {} | {:.1e} |",
+        "| {}×{}×{} | {} | {} | {:.2} | {:.2} | {} | {} | {:.1} | {:.1} | {:.0} ms | {:.2} ms | {} | {} | {} | {:.1e} |",
         r.dims[0],
         r.dims[1],
         r.dims[2],
@@ -122,6 +130,7 @@ fn row(r: &Run) {
         c.solve_time_s / c.solves.max(1) as f64 * 1e3,
         r.unconverged,
         c.line_search_steps,
+        c.low_rank_columns,
         r.engine.factor_entries() as f64,
     );
 }
@@ -133,6 +142,7 @@ fn main() {
     let mut recordings: Vec<String> = Vec::new();
     let mut sets: Vec<String> = Vec::new();
     let mut max_frames = usize::MAX;
+    let mut settings = StaticSettings::default();
     for w in args.windows(2) {
         match w[0].as_str() {
             "--dims" => {
@@ -144,22 +154,36 @@ fn main() {
             "--recording" => recordings.push(w[1].clone()),
             "--set" => sets.push(w[1].clone()),
             "--frames" => max_frames = w[1].parse().unwrap_or(usize::MAX),
+            "--low-rank" => {
+                settings.low_rank_columns = w[1].parse().unwrap_or(settings.low_rank_columns)
+            }
             _ => {}
         }
     }
     println!(
-        "Static engine, Table 1 material (parallel bonds, rotation), 1 thread; synthetic drying at force scale {FORCE_SCALE_N:e} N"
+        "Static engine, Table 1 material (parallel bonds, rotation), 1 thread; synthetic drying at force scale {FORCE_SCALE_N:e} N; low-rank update capped at {} columns",
+        settings.low_rank_columns
     );
     println!(
-        "| lattice | input | frames | wall s | frames/s | breaks | factorisations | PCG its/frame | Tresca solves/frame | per factorisation | per solve | unconverged frames | line-search steps | entries of L |"
+        "| lattice | input | frames | wall s | frames/s | breaks | factorisations | PCG its/frame | Tresca solves/frame | per factorisation | per solve | unconverged frames | line-search steps | low-rank columns | entries of L |"
     );
-    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
-    row(&synthetic([5, 5, 10], if quick { 50 } else { 200 }));
-    row(&synthetic([10, 10, 20], if quick { 20 } else { 100 }));
-    for d in extra {
-        row(&synthetic(d, if quick { 3 } else { 10 }));
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    if !args.iter().any(|a| a == "--no-synthetic") {
+        row(&synthetic(
+            [5, 5, 10],
+            if quick { 50 } else { 200 },
+            settings,
+        ));
+        row(&synthetic(
+            [10, 10, 20],
+            if quick { 20 } else { 100 },
+            settings,
+        ));
+        for d in extra {
+            row(&synthetic(d, if quick { 3 } else { 10 }, settings));
+        }
     }
     for r in &recordings {
-        row(&recording(r, &sets, max_frames));
+        row(&recording(r, &sets, max_frames, settings));
     }
 }

@@ -101,6 +101,7 @@
 mod anderson;
 mod contact_state;
 mod factor;
+mod low_rank;
 mod pcg;
 mod rigid_modes;
 mod stiffness;
@@ -162,6 +163,10 @@ const ARMIJO: f64 = 1e-4;
 const ENERGY_ROUNDOFF: f64 = 1e-13;
 /// Backtracking steps of one line search.
 const LINE_SEARCH_STEPS: usize = 30;
+/// Stress-to-strength ratios this close (relative) to the largest count
+/// as tied for breaking first: far above the solves' round-off
+/// (10⁻¹⁴ of the load), far below any physical difference.
+const TIE_FRACTION: f64 = 1e-9;
 
 /// Settings of the static engine.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -178,6 +183,9 @@ pub struct StaticSettings {
     /// amortisation rule; a fixed count, not a clock, so that results do
     /// not depend on timing). Measured ≈ 20 at 10×10×20.
     pub factor_cost_iterations: u64,
+    /// Column cap of the low-rank (Woodbury) update of `K0` (see
+    /// [`low_rank`]); 0 = none: every stiffness change is left to PCG.
+    pub low_rank_columns: usize,
 }
 
 impl Default for StaticSettings {
@@ -187,6 +195,7 @@ impl Default for StaticSettings {
             max_limit_iterations: 200,
             refactor_after: 30,
             factor_cost_iterations: 20,
+            low_rank_columns: 120,
         }
     }
 }
@@ -206,6 +215,8 @@ pub struct StaticCounters {
     /// Break rounds whose slip-limit iteration hit the cap (the frame is
     /// reported unconverged).
     pub limit_iterations_capped: u64,
+    /// Columns added to the low-rank update of `K0`.
+    pub low_rank_columns: u64,
     pub frames: u64,
     pub breaks: u64,
     /// Time spent in numeric factorisations [s].
@@ -249,7 +260,7 @@ impl StaticRelaxation {
     /// The counters as run-summary effects (work = count; time where one
     /// is measured): factorisations, preconditioner solves, PCG iterations,
     /// Tresca solves, line-search steps, break rounds whose slip-limit
-    /// iteration hit the cap, bonds broken.
+    /// iteration hit the cap, low-rank columns, bonds broken.
     pub fn effect_counters(&self) -> Vec<protocol::EffectCounter> {
         let c = self.counters();
         let e = |name: &str, work: u64, time_s: f64| protocol::EffectCounter {
@@ -269,6 +280,7 @@ impl StaticRelaxation {
                 c.limit_iterations_capped,
                 0.0,
             ),
+            e("static_low_rank_columns", c.low_rank_columns, 0.0),
             e("static_breaks", c.breaks, 0.0),
         ]
     }
@@ -411,6 +423,9 @@ struct Solver {
     ground_k: f64,
     /// PCG iterations since the last factorisation.
     since_factor: u64,
+    /// Woodbury update of `K0` to the current codes, and its column cap.
+    low_rank: low_rank::LowRank,
+    low_rank_cap: usize,
     /// Largest ‖F_ext‖² of any frame so far [N²] (the residual's scale).
     load_scale_sq: f64,
 }
@@ -548,6 +563,8 @@ impl Solver {
             refactor_after: settings.refactor_after,
             factor_cost: settings.factor_cost_iterations,
             since_factor: 0,
+            low_rank: low_rank::LowRank::default(),
+            low_rank_cap: settings.low_rank_columns,
             load_scale_sq: 0.0,
             ground_k: 0.0,
             anderson: anderson::Anderson::default(),
@@ -589,7 +606,7 @@ impl Solver {
         let held_changed = self.factored.len() != self.codes.len()
             || self.factored[3 * self.n..] != self.codes[3 * self.n..];
         let ready = self.factor.as_ref().is_some_and(Factor::is_ready);
-        if !ready || held_changed {
+        if !ready || held_changed || !self.sync_low_rank() {
             self.refactor(dem)?;
         }
         Ok(changed)
@@ -609,6 +626,7 @@ impl Solver {
         res?;
         self.factored = self.codes.clone();
         self.since_factor = 0;
+        self.reset_low_rank();
         Ok(())
     }
 
@@ -796,12 +814,17 @@ impl Solver {
     fn solve_round(&mut self, dem: &mut Dem) -> Result<bool, String> {
         let mut nonlinear = self.linearise(dem);
         self.prepare(dem)?;
+        // The force scale of the tolerances: this frame's load, or the
+        // run's largest so far if larger — a dry frame (zero load) keeps
+        // residual forces from its committed contact offsets, and a zero
+        // tolerance would make every solve run to its caps.
         let fnorm = dem
             .particles
             .external_force_n
             .iter()
             .map(|f| dot(*f, *f))
             .sum::<f64>()
+            .max(self.load_scale_sq)
             .sqrt();
         let tol = SOLVE_TOLERANCE * fnorm;
         let mut r = std::mem::take(&mut self.r);
@@ -839,6 +862,7 @@ impl Solver {
                 break;
             };
             let mut solves = 0u64;
+            let mut scratch = Vec::new();
             let t = std::time::Instant::now();
             let out = pcg::solve(
                 &mut x,
@@ -856,13 +880,21 @@ impl Solver {
                             *z = 0.0;
                         }
                     }
+                    self.low_rank.apply(o, &mut scratch);
                 },
             );
             self.factor = Some(factor);
             self.counters.solve_time_s += t.elapsed().as_secs_f64();
             self.counters.solves += solves;
             self.counters.pcg_iterations += out.iterations;
-            self.since_factor += out.iterations;
+            // Amortisation counts the iterations beyond the one or two an
+            // exact preconditioner needs (the low-rank update is exact for
+            // every code change; only slip-tangent drift costs more).
+            self.since_factor += if self.low_rank_cap > 0 {
+                out.iterations.saturating_sub(2)
+            } else {
+                out.iterations
+            };
             self.apply_correction(dem, &x);
             let mut rn = self.true_residual(dem, &mut r);
             rn = self.line_search(dem, &x, &r_start, &mut r, rn, (e0, &load));
@@ -968,11 +1000,14 @@ impl Solver {
         self.true_residual(dem, r)
     }
 
-    /// The intact bond most over its strength: (ratio, d, p), ties to the
-    /// lower bond id.
+    /// The intact bond most over its strength: (ratio, d, p). Ratios within
+    /// [`TIE_FRACTION`] of the largest are ties, broken to the lower bond id:
+    /// the lattice is mirror-symmetric, so mirror bonds reach their
+    /// strength together and only round-off (which differs between linear
+    /// solver paths) would otherwise pick one.
     fn most_loaded_bond(&self, dem: &Dem) -> Option<(f64, usize, usize)> {
         let l = &dem.lattice;
-        let mut best: Option<(f64, u32, usize, usize)> = None;
+        let mut over: Vec<(f64, u32, usize, usize)> = Vec::new();
         for d in 0..3 {
             for p in 0..self.n {
                 if !self.slot_exists(d, p) || !dem.bonds.dirs[d].intact[p] {
@@ -989,18 +1024,15 @@ impl Solver {
                 };
                 let ratio = normal.max(shear);
                 if ratio >= 1.0 {
-                    let id = l.bond_id(d, p).unwrap_or(u32::MAX);
-                    let better = match best {
-                        None => true,
-                        Some((r, bid, _, _)) => ratio > r || (ratio == r && id < bid),
-                    };
-                    if better {
-                        best = Some((ratio, id, d, p));
-                    }
+                    over.push((ratio, l.bond_id(d, p).unwrap_or(u32::MAX), d, p));
                 }
             }
         }
-        best.map(|(r, _, d, p)| (r, d, p))
+        let top = over.iter().map(|b| b.0).fold(f64::NEG_INFINITY, f64::max);
+        over.into_iter()
+            .filter(|b| b.0 >= top * (1.0 - TIE_FRACTION))
+            .min_by_key(|b| b.1)
+            .map(|(r, _, d, p)| (r, d, p))
     }
 
     /// The crack of bond `(d, p)` in the current state, computed by the

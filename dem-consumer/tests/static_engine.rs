@@ -277,6 +277,68 @@ fn frictional_bonded_lattice_breaks_into_a_coulomb_equilibrium() {
 }
 
 #[test]
+fn low_rank_update_gives_the_refactorised_solution() {
+    // Law (Woodbury identity): after bonds break and contacts open, K0⁻¹
+    // updated by the low-rank columns is the exact inverse of the current
+    // stiffness, so the engine with the update reaches the same equilibria
+    // as with refactorisation and PCG alone: the same breaks in the same
+    // order (ties within 10⁻⁹ go to the lower id, so round-off cannot
+    // reorder mirror bonds) at the same stresses (10⁻⁹ of the strength),
+    // the same displacements (10⁻⁹) while no particle is loose — with
+    // fewer factorisations and PCG iterations. (Once bonds around a particle are gone, a
+    // frictionless contact lets it slide freely: its displacement along
+    // that mechanism is not unique, its forces are.)
+    let dims = [4, 4, 6];
+    let fs = 1e-7;
+    let strength = 1.6e4;
+    let load = drying_load(dims, fs);
+    let run = |columns: usize| {
+        let mut s = dem(dims, ALUMINA, &["contact.friction=0"], fs);
+        let mut engine = StaticRelaxation::new(StaticSettings {
+            low_rank_columns: columns,
+            ..Default::default()
+        });
+        let mut all = Vec::new();
+        let mut first_disp = Vec::new();
+        for factor in [1.0, 1.5, 0.5, 2.0] {
+            for (f, l0) in s.particles.external_force_n.iter_mut().zip(&load) {
+                *f = l0.map(|v| v * factor);
+            }
+            let (out, breaks) = solve_static(&mut s, &mut engine);
+            assert!(out.converged, "columns {columns}, load ×{factor}: {out:?}");
+            all.extend(breaks);
+            if first_disp.is_empty() {
+                first_disp = s.particles.displacement_m.clone();
+            }
+        }
+        (all, first_disp, engine.counters())
+    };
+    let (plain_breaks, plain_disp, plain) = run(0);
+    let (lr_breaks, lr_disp, lr) = run(StaticSettings::default().low_rank_columns);
+    assert!(plain_breaks.len() > 10, "the load was meant to break bonds");
+    assert_eq!(plain_breaks.len(), lr_breaks.len());
+    for (a, b) in plain_breaks.iter().zip(&lr_breaks) {
+        assert_eq!((a.0, a.1.kind, a.2), (b.0, b.1.kind, b.2));
+        for (x, y) in [
+            (a.1.normal_stress_pa, b.1.normal_stress_pa),
+            (a.1.shear_stress_pa, b.1.shear_stress_pa),
+        ] {
+            assert!((x - y).abs() < 1e-9 * strength, "{a:?} vs {b:?}");
+        }
+    }
+    let diff = max_rel_diff(&lr_disp, &plain_disp);
+    assert!(diff < 1e-9, "displacements differ by {diff:e}");
+    assert_eq!(plain.low_rank_columns, 0);
+    assert!(lr.low_rank_columns > 0);
+    // The updated factor is the exact inverse: PCG needs ≈ 1 iteration
+    // per Newton step instead of ≈ rank(K − K0) + 1 (measured 112 vs 851).
+    assert!(
+        lr.factorisations < plain.factorisations && 4 * lr.pcg_iterations < plain.pcg_iterations,
+        "low rank {lr:?} vs plain {plain:?}"
+    );
+}
+
+#[test]
 fn grounding_spring_does_not_change_the_displacements() {
     // Law (zero-mode treatment): the weak grounding spring ε k removes the
     // six rigid-body modes from the factorisation only; refinement against

@@ -117,6 +117,20 @@ impl Factor {
         Ok(())
     }
 
+    /// `rhs := K0⁻¹ rhs` for `k` column-major right-hand sides at once
+    /// (faster per column than one at a time; scratch allocated per call).
+    pub fn solve_columns(&mut self, rhs: &mut [f64], k: usize) {
+        let n = self.ndof;
+        let req = self.symbolic.solve_in_place_scratch::<f64>(k, Par::Seq);
+        let mut scratch = MemBuffer::new(req);
+        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(rhs, n, k),
+            Par::Seq,
+            MemStack::new(&mut scratch),
+        );
+    }
+
     /// `rhs := K0⁻¹ rhs`.
     pub fn solve_in_place(&mut self, rhs: &mut [f64]) {
         let n = self.ndof;

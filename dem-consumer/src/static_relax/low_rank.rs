@@ -1,0 +1,354 @@
+//! Low-rank (Woodbury) update of the factored stiffness, so that a break
+//! or a contact that opens costs one multi-column triangular solve instead
+//! of a refactorisation or ≈ rank PCG iterations per Newton step.
+//!
+//! A pair's stiffness is a sum of six rank-one channels `λ g gᵀ` over its
+//! 12 DOFs (normal, two shear, twist, two bending directions; a slipping
+//! contact's shear channels lie along and across its slip direction).
+//! When a pair's stiffness-state code changes, the difference of its
+//! channels from the ones `K0` (or an earlier update) holds becomes new
+//! columns, `K = K0 + G Λ Gᵀ`, and the preconditioner applies
+//! `K⁻¹ = K0⁻¹ − W C⁻¹ Wᵀ` with `W = K0⁻¹ G`, `C = Λ⁻¹ + Gᵀ W`, exact for
+//! every code change. Only a slipping contact's tangent *values* (which
+//! move every Newton step with friction) stay at the ones last represented;
+//! PCG on the true operator absorbs that drift, as it did before.
+//! Past a column cap the caller refactorises (`K0 := K`).
+
+use super::*;
+
+/// One rank-one channel `λ g gᵀ` of a pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Channel {
+    lambda: f64,
+    g: [f64; 12],
+}
+
+/// The columns `G`, `Λ`, `W = K0⁻¹ G` and the LU factors of `C`.
+#[derive(Debug, Clone, Default)]
+pub(super) struct LowRank {
+    /// DOF offsets (6p, 6q) of each column's pair.
+    base: Vec<(usize, usize)>,
+    g: Vec<[f64; 12]>,
+    lambda: Vec<f64>,
+    /// `ndof × m`, column-major.
+    w: Vec<f64>,
+    /// `C` (row-major `m × m`) and its LU factors with the row pivots.
+    c: Vec<f64>,
+    lu: Vec<f64>,
+    pivots: Vec<usize>,
+    /// Per pair slot `d·n + p`: the code and slip tangent `(c, t̂)` that
+    /// `K0` plus the columns hold.
+    rep_code: Vec<u8>,
+    rep_slip: Vec<(f64, V3)>,
+}
+
+impl LowRank {
+    pub fn columns(&self) -> usize {
+        self.lambda.len()
+    }
+
+    /// After `o := K0⁻¹ r` (held DOFs zeroed): `o −= W C⁻¹ Gᵀ o`.
+    pub fn apply(&self, o: &mut [f64], t: &mut Vec<f64>) {
+        let m = self.columns();
+        if m == 0 {
+            return;
+        }
+        t.clear();
+        t.extend((0..m).map(|i| gather(&self.g[i], self.base[i], o)));
+        lu_solve(&self.lu, &self.pivots, m, t);
+        let ndof = o.len();
+        for (j, s) in t.iter().enumerate() {
+            if *s != 0.0 {
+                let col = &self.w[j * ndof..(j + 1) * ndof];
+                for (v, wv) in o.iter_mut().zip(col) {
+                    *v -= s * wv;
+                }
+            }
+        }
+    }
+}
+
+/// `gᵀ x` over a pair's 12 DOFs.
+fn gather(g: &[f64; 12], (bp, bq): (usize, usize), x: &[f64]) -> f64 {
+    (0..6)
+        .map(|a| g[a] * x[bp + a] + g[6 + a] * x[bq + a])
+        .sum()
+}
+
+/// In-place LU with partial pivoting of the row-major `m × m` matrix `a`;
+/// false if it is singular to working precision.
+fn lu_factor(a: &mut [f64], pivots: &mut Vec<usize>, m: usize) -> bool {
+    pivots.clear();
+    let scale = a.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+    for k in 0..m {
+        let (mut best, mut piv) = (0.0, k);
+        for i in k..m {
+            let v = a[i * m + k].abs();
+            if v > best {
+                best = v;
+                piv = i;
+            }
+        }
+        if !(best > 1e-300 && best > f64::EPSILON * 1e-4 * scale) {
+            return false;
+        }
+        pivots.push(piv);
+        if piv != k {
+            for j in 0..m {
+                a.swap(k * m + j, piv * m + j);
+            }
+        }
+        let inv = 1.0 / a[k * m + k];
+        for i in k + 1..m {
+            let f = a[i * m + k] * inv;
+            a[i * m + k] = f;
+            if f != 0.0 {
+                for j in k + 1..m {
+                    a[i * m + j] -= f * a[k * m + j];
+                }
+            }
+        }
+    }
+    true
+}
+
+fn lu_solve(lu: &[f64], pivots: &[usize], m: usize, b: &mut [f64]) {
+    for (k, &p) in pivots.iter().enumerate() {
+        b.swap(k, p);
+    }
+    for i in 0..m {
+        let s: f64 = (0..i).map(|j| lu[i * m + j] * b[j]).sum();
+        b[i] -= s;
+    }
+    for i in (0..m).rev() {
+        let s: f64 = (i + 1..m).map(|j| lu[i * m + j] * b[j]).sum();
+        b[i] = (b[i] - s) / lu[i * m + i];
+    }
+}
+
+impl Solver {
+    /// The six channels of pair `(d, p)` in stiffness state `code` with
+    /// slip tangent `(c, t̂)`; held DOFs carry zeros (as in
+    /// [`Self::assemble`], whose matrix they sum to).
+    fn channels(&self, d: usize, p: usize, code: u8, (c, t): (f64, V3)) -> [Channel; 6] {
+        let (a, b, twist, bend) = self.coefficients(code);
+        let e = AXES[d];
+        let (e1, e2) = (AXES[(d + 1) % 3], AXES[(d + 2) % 3]);
+        let bm = &self.shear_kin[d];
+        let gm = timestep::contact_kinematics(e, 1.0).1;
+        let q = p + self.lattice_strides()[d];
+        let along = |m: &[[f64; 12]; 3], w: V3, lambda: f64| {
+            let mut g: [f64; 12] =
+                std::array::from_fn(|col| (0..3).map(|x| w[x] * m[x][col]).sum());
+            for (k, v) in g.iter_mut().enumerate() {
+                let dof = if k < 6 { 6 * p + k } else { 6 * q + k - 6 };
+                if self.held(dof) {
+                    *v = 0.0;
+                }
+            }
+            Channel { lambda, g }
+        };
+        let (s1, s2) = if code & CODE_SLIP != 0 {
+            // Slip tangent c (I − t̂t̂ᵀ) + regularisation along t̂ in place of K_s.
+            let base = b - self.ks;
+            if t == [0.0; 3] {
+                (along(bm, e1, base + c), along(bm, e2, base + c))
+            } else {
+                (
+                    along(bm, t, base + SLIP_REGULARISATION * self.ks),
+                    along(bm, cross(e, t), base + c),
+                )
+            }
+        } else {
+            (along(bm, e1, b), along(bm, e2, b))
+        };
+        let r2 = self.radius * self.radius;
+        [
+            along(bm, e, a),
+            s1,
+            s2,
+            along(&gm, e, twist / r2),
+            along(&gm, e1, bend / r2),
+            along(&gm, e2, bend / r2),
+        ]
+    }
+
+    fn slip_of(&self, d: usize, p: usize) -> (f64, V3) {
+        (self.pairs[d].slip_c[p], self.pairs[d].slip_dir[p])
+    }
+
+    /// Forget the columns: `K0` was just factorised for the current codes.
+    pub(super) fn reset_low_rank(&mut self) {
+        let n = self.n;
+        let slips: Vec<(f64, V3)> = (0..3 * n).map(|i| self.slip_of(i / n, i % n)).collect();
+        let lr = &mut self.low_rank;
+        lr.base.clear();
+        lr.g.clear();
+        lr.lambda.clear();
+        lr.w.clear();
+        lr.c.clear();
+        lr.lu.clear();
+        lr.pivots.clear();
+        lr.rep_code.clone_from(&self.codes);
+        lr.rep_code.truncate(3 * n);
+        lr.rep_slip = slips;
+    }
+
+    /// Add the columns for every pair whose code changed since it was last
+    /// represented. False when the update would exceed the column cap or
+    /// `C` is singular: the caller refactorises. With a cap of 0 there is
+    /// no update and PCG alone absorbs the change (the engine before it).
+    pub(super) fn sync_low_rank(&mut self) -> bool {
+        let n = self.n;
+        if self.low_rank_cap == 0 {
+            return true;
+        }
+        if self.low_rank.rep_code.len() != 3 * n {
+            return false;
+        }
+        let mut new: Vec<((usize, usize), Channel)> = Vec::new();
+        let mut changed = Vec::new();
+        for i in 0..3 * n {
+            let (code, old) = (self.codes[i], self.low_rank.rep_code[i]);
+            if code == old {
+                continue;
+            }
+            let (d, p) = (i / n, i % n);
+            let base = (6 * p, 6 * (p + self.lattice_strides()[d]));
+            let before = self.channels(d, p, old, self.low_rank.rep_slip[i]);
+            let slip = self.slip_of(d, p);
+            let after = self.channels(d, p, code, slip);
+            for (o, a) in before.iter().zip(&after) {
+                if o.g == a.g {
+                    let lambda = a.lambda - o.lambda;
+                    if lambda != 0.0 {
+                        new.push((base, Channel { lambda, g: a.g }));
+                    }
+                } else {
+                    for ch in [
+                        *a,
+                        Channel {
+                            lambda: -o.lambda,
+                            g: o.g,
+                        },
+                    ] {
+                        if ch.lambda != 0.0 && ch.g.iter().any(|v| *v != 0.0) {
+                            new.push((base, ch));
+                        }
+                    }
+                }
+            }
+            changed.push((i, code, slip));
+        }
+        if new.is_empty() {
+            for (i, code, slip) in changed {
+                self.low_rank.rep_code[i] = code;
+                self.low_rank.rep_slip[i] = slip;
+            }
+            return true;
+        }
+        let m0 = self.low_rank.columns();
+        let k = new.len();
+        if m0 + k > self.low_rank_cap {
+            return false;
+        }
+        let ndof = 6 * n;
+        // W's new columns: K0⁻¹ g, one multi-column triangular solve.
+        let mut block = vec![0.0; ndof * k];
+        for (j, (b, ch)) in new.iter().enumerate() {
+            let col = &mut block[j * ndof..(j + 1) * ndof];
+            for a in 0..6 {
+                col[b.0 + a] += ch.g[a];
+                col[b.1 + a] += ch.g[6 + a];
+            }
+        }
+        let Some(factor) = self.factor.as_mut() else {
+            return false;
+        };
+        let t = std::time::Instant::now();
+        factor.solve_columns(&mut block, k);
+        self.counters.solve_time_s += t.elapsed().as_secs_f64();
+        self.counters.solves += k as u64;
+        self.counters.low_rank_columns += k as u64;
+        for (dof, v) in block.iter_mut().enumerate() {
+            if self.held(dof % ndof) {
+                *v = 0.0;
+            }
+        }
+        let lr = &mut self.low_rank;
+        for (b, ch) in &new {
+            lr.base.push(*b);
+            lr.g.push(ch.g);
+            lr.lambda.push(ch.lambda);
+        }
+        lr.w.extend_from_slice(&block);
+        // C grows by bordering: C_ij = g_iᵀ W_j (symmetrised), + 1/λ_i on
+        // the diagonal.
+        let m = m0 + k;
+        let mut c = vec![0.0; m * m];
+        for i in 0..m0 {
+            c[i * m..i * m + m0].copy_from_slice(&lr.c[i * m0..(i + 1) * m0]);
+        }
+        for j in m0..m {
+            let wj = &lr.w[j * ndof..(j + 1) * ndof];
+            for i in 0..m {
+                let v = gather(&lr.g[i], lr.base[i], wj);
+                if i < m0 {
+                    c[i * m + j] = v;
+                    c[j * m + i] = v;
+                } else if i <= j {
+                    let wi = &lr.w[i * ndof..(i + 1) * ndof];
+                    let u = 0.5 * (v + gather(&lr.g[j], lr.base[j], wi));
+                    c[i * m + j] = u;
+                    c[j * m + i] = u;
+                }
+            }
+        }
+        for j in m0..m {
+            c[j * m + j] += 1.0 / lr.lambda[j];
+        }
+        lr.lu.clone_from(&c);
+        lr.c = c;
+        if !lu_factor(&mut lr.lu, &mut lr.pivots, m) {
+            return false;
+        }
+        for (i, code, slip) in changed {
+            lr.rep_code[i] = code;
+            lr.rep_slip[i] = slip;
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lu_solves_an_indefinite_system_and_refuses_a_singular_one() {
+        // C = Λ⁻¹ + Gᵀ W is symmetric but indefinite (a broken bond has
+        // λ < 0): partial pivoting must solve it to round-off.
+        let m = 30;
+        let entry = |i: usize, j: usize| {
+            ((i * 7 + j * 13) % 17) as f64 - 8.0 + if i == j { 3.0 } else { 0.0 }
+        };
+        let a: Vec<f64> = (0..m * m).map(|k| entry(k / m, k % m)).collect();
+        let x: Vec<f64> = (0..m).map(|i| (i as f64 * 0.37).sin()).collect();
+        let b: Vec<f64> = (0..m)
+            .map(|i| (0..m).map(|j| a[i * m + j] * x[j]).sum())
+            .collect();
+        let (mut lu, mut piv) = (a.clone(), Vec::new());
+        assert!(lu_factor(&mut lu, &mut piv, m));
+        let mut y = b.clone();
+        lu_solve(&lu, &piv, m, &mut y);
+        for (yi, xi) in y.iter().zip(&x) {
+            assert!((yi - xi).abs() < 1e-10, "{yi} vs {xi}");
+        }
+        // Two equal rows: singular.
+        let mut s = a;
+        for j in 0..m {
+            s[m + j] = s[j];
+        }
+        assert!(!lu_factor(&mut s, &mut piv, m));
+    }
+}
