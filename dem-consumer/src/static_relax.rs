@@ -139,7 +139,12 @@ const ROUND_OFF_FLOOR: f64 = 1e-11;
 /// before a solve gives up.
 const MAX_NEWTON_STEPS: usize = 60;
 /// Consecutive Newton steps that do not halve the residual before a
-/// frictional solve is taken to be at its round-off floor.
+/// frictional solve is taken to be at its round-off floor (the slip-limit
+/// iteration solves again anyway). A frictionless solve is not cut off:
+/// near dry, with many contacts at the opening kink, the line search
+/// makes steady ≈ 10 % steps for tens of steps and then converges (two
+/// frames of the 10×10×20 Table 2 drying stopped at 10⁻⁸ and 10⁻⁵ with
+/// the cut-off; 30 % more time with friction without it).
 const NEWTON_STALLS: usize = 20;
 /// Inexact Newton: the tangent solve stops at this fraction of the
 /// current residual.
@@ -924,7 +929,9 @@ impl Solver {
                 // Newton solve may progress slowly while states settle).
                 stalls += 1;
                 let linear = !was_nonlinear && !nonlinear && !relinearised;
-                if (linear && rn <= ROUND_OFF_FLOOR * fnorm) || stalls >= NEWTON_STALLS {
+                if (linear && rn <= ROUND_OFF_FLOOR * fnorm)
+                    || (self.mu > 0.0 && stalls >= NEWTON_STALLS)
+                {
                     solved = true;
                     break;
                 }
