@@ -62,8 +62,10 @@
 //! the elastic law gives the frame's shear force (a separated contact's is
 //! reset, as in the dynamic engine). Bond breakage by sequential
 //! break-and-resolve: after the contact laws have converged, the intact bond
-//! with the largest stress-to-strength ratio at or above 1 breaks (ties: the
-//! lower bond id), the state is re-solved, and so on until no bond is over
+//! with the largest stress-to-strength ratio at or above 1 breaks (ratios
+//! within [`TIE_FRACTION`] of the largest are ties and go to the lower bond
+//! id: mirror bonds of the symmetric lattice are otherwise picked by
+//! round-off), the state is re-solved, and so on until no bond is over
 //! its strength. `step_in_frame` of a break is its order in the frame (0,
 //! 1, …). Stresses and crack kinds use the same functions as the dynamic
 //! engine ([`ParallelBond::check`], [`ContactBond::crack`]).
@@ -77,13 +79,17 @@
 //! of the force laws until `‖r‖ ≤ 10⁻¹⁴ ‖F‖` (or the round-off floor):
 //! the answer is as exact as the old refactorise-every-change solve (the
 //! tests hold at the same tolerances). `K − K0` = opened/closed/slipping
-//! contacts and broken bonds is low rank, so PCG takes about rank + 1
-//! iterations (a Woodbury update without the capacitance matrix).
-//! `K0 := K` when one solve needs more than `refactor_after` (30)
-//! iterations, or when the iterations since the last factorisation exceed
-//! `factor_cost_iterations` (20, ≈ factorisation / solve time at
-//! 10×10×20): a fixed count, not a clock, so output does not depend on
-//! timing. While contacts slip, each Newton step's PCG stops at
+//! contacts and broken bonds is low rank: [`low_rank`] adds its columns
+//! to `K0` by the Woodbury identity, so the preconditioner is the exact
+//! inverse after every code change and PCG takes about one iteration per
+//! Newton step (without it, about rank + 1). Past its column cap, and
+//! `K0 := K` also when one solve needs more than `refactor_after` (30)
+//! iterations, or when the iterations since the last factorisation
+//! (beyond two per solve while the low-rank update is on) exceed `factor_cost_iterations` (20, ≈ factorisation /
+//! solve time at 10×10×20): a fixed count, not a clock, so output does not
+//! depend on timing. Tolerances scale with the larger of the frame's load
+//! and the run's largest (the dry frame has no load but residual forces
+//! from its committed contact offsets). While contacts slip, each Newton step's PCG stops at
 //! `min(10⁻³, ‖r‖/‖F‖) ‖r‖` (inexact Newton with superlinear forcing).
 //! The cap (`max_limit_iterations` Tresca solves per break round) ends
 //! a slip-limit iteration that does not settle with an unconverged report.

@@ -352,3 +352,86 @@ mod tests {
         assert!(!lu_factor(&mut s, &mut piv, m));
     }
 }
+
+#[cfg(test)]
+mod inverse_tests {
+    use super::super::*;
+    use crate::material::MaterialSource;
+
+    #[test]
+    fn updated_preconditioner_is_the_inverse_of_the_current_stiffness() {
+        // Law (Woodbury identity): K0⁻¹ plus the columns of the code
+        // changes since K0 was factorised is K⁻¹ of the current codes —
+        // after bonds break and bonded contacts open, z = P(K x) returns x.
+        let r = 250e-9;
+        let mut src = MaterialSource::parse(
+            "test",
+            "test",
+            include_str!("../../../materials/stiff-alumina.toml"),
+        )
+        .unwrap();
+        src.set("contact.friction=0").unwrap();
+        let m = src.resolve(r, 1e-8).unwrap();
+        let mut dem = Dem::new(Lattice::new([3, 3, 4], r).unwrap(), m, 1).unwrap();
+        let mut s = Solver::new(&dem, &StaticSettings::default()).unwrap();
+        for p in 0..s.n {
+            s.held_t[p] = !s.rotation;
+        }
+        s.prepare(&dem).unwrap();
+        assert_eq!(s.counters.factorisations, 1);
+        // Three interior bonds break, two bonded pairs' contacts open.
+        for (d, p) in [(0, 4), (1, 13), (2, 10)] {
+            assert!(s.slot_exists(d, p));
+            dem.bonds.dirs[d].intact[p] = false;
+        }
+        s.pairs[0].closed[13] = false;
+        s.pairs[2].closed[4] = false;
+        s.prepare(&dem).unwrap();
+        assert_eq!(
+            s.counters.factorisations, 1,
+            "the update, not a refactorisation"
+        );
+        assert!(s.low_rank.columns() >= 3 * 6);
+        let ndof = 6 * s.n;
+        let x: Vec<f64> = (0..ndof)
+            .map(|i| {
+                if s.held(i) {
+                    0.0
+                } else {
+                    ((i * 37 % 101) as f64 - 50.0) * 1e-12
+                }
+            })
+            .collect();
+        let mut kx = vec![0.0; ndof];
+        s.apply_k(&x, &mut kx);
+        let mut z = kx.clone();
+        s.factor.as_mut().unwrap().solve_in_place(&mut z);
+        for (i, v) in z.iter_mut().enumerate() {
+            if s.held(i) {
+                *v = 0.0;
+            }
+        }
+        let mut t = Vec::new();
+        s.low_rank.apply(&mut z, &mut t);
+        // Without the columns it is not the inverse (the check can fail).
+        let mut z0 = kx.clone();
+        s.factor.as_mut().unwrap().solve_in_place(&mut z0);
+        for (i, v) in z0.iter_mut().enumerate() {
+            if s.held(i) {
+                *v = 0.0;
+            }
+        }
+        // ‖K P r − r‖ / ‖r‖ for r = K x (x itself has rigid-mode parts
+        // that only the grounding resolves, at cond · ε).
+        let rel = |z: &[f64]| {
+            let mut kz = vec![0.0; ndof];
+            s.apply_k(z, &mut kz);
+            let num: f64 = kz.iter().zip(&kx).map(|(a, b)| (a - b) * (a - b)).sum();
+            let den: f64 = kx.iter().map(|b| b * b).sum();
+            (num / den).sqrt()
+        };
+        let (err, err0) = (rel(&z), rel(&z0));
+        assert!(err < 1e-10, "‖K P r − r‖ = {err:e} ‖r‖");
+        assert!(err0 > 1e-5, "K0⁻¹ alone is already the inverse: {err0:e}");
+    }
+}
