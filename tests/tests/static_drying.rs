@@ -58,4 +58,19 @@ fn static_engine_reaches_equilibrium_in_every_frame_of_a_real_drying() {
         breaks > 500,
         "{breaks} breaks: the drying was meant to crack"
     );
+    // The run summary reports the engine's work: every break re-solved
+    // through the low-rank update, far fewer factorisations than breaks.
+    let summary = &outs[0].1;
+    assert_eq!(summary.status, "complete");
+    let work = |name: &str| {
+        summary
+            .effects
+            .iter()
+            .find(|e| e.name == name)
+            .unwrap_or_else(|| panic!("no effect {name} in {:?}", summary.effects))
+            .work
+    };
+    assert_eq!(work("static_breaks"), breaks as u64);
+    assert!(work("static_low_rank_columns") >= 6 * breaks as u64);
+    assert!(work("static_factorisations") < breaks as u64 / 2);
 }
