@@ -85,12 +85,13 @@
 //! Newton step (without it, about rank + 1). Past its column cap, and
 //! `K0 := K` also when one solve needs more than `refactor_after` (30)
 //! iterations, or when the iterations since the last factorisation
-//! (beyond two per solve while the low-rank update is on) exceed `factor_cost_iterations` (20, ≈ factorisation /
-//! solve time at 10×10×20): a fixed count, not a clock, so output does not
-//! depend on timing. Tolerances scale with the larger of the frame's load
-//! and the run's largest (the dry frame has no load but residual forces
-//! from its committed contact offsets). While contacts slip, each Newton step's PCG stops at
-//! `min(10⁻³, ‖r‖/‖F‖) ‖r‖` (inexact Newton with superlinear forcing).
+//! (beyond two per solve while the low-rank update is on) exceed
+//! `factor_cost_iterations` (20, ≈ factorisation / solve time at
+//! 10×10×20): a fixed count, not a clock, so output does not depend on
+//! timing. Tolerances scale with the larger of the frame's load and the
+//! run's largest (the dry frame has no load but residual forces from its
+//! committed contact offsets). While contacts slip, each Newton step's PCG
+//! stops at `min(10⁻³, ‖r‖/‖F‖) ‖r‖` (inexact Newton with superlinear forcing).
 //! The cap (`max_limit_iterations` Tresca solves per break round) ends
 //! a slip-limit iteration that does not settle with an unconverged report.
 //!

@@ -240,13 +240,21 @@ impl Solver {
             }
             changed.push((i, code, slip));
         }
-        if new.is_empty() {
-            for (i, code, slip) in changed {
-                self.low_rank.rep_code[i] = code;
-                self.low_rank.rep_slip[i] = slip;
-            }
-            return true;
+        if !new.is_empty() && !self.add_columns(&new) {
+            return false;
         }
+        for (i, code, slip) in changed {
+            self.low_rank.rep_code[i] = code;
+            self.low_rank.rep_slip[i] = slip;
+        }
+        true
+    }
+
+    /// Append the channels `new` as columns: solve their `W` columns
+    /// together and border `C`. False past the column cap or if `C` is
+    /// singular (the caller refactorises).
+    fn add_columns(&mut self, new: &[((usize, usize), Channel)]) -> bool {
+        let n = self.n;
         let m0 = self.low_rank.columns();
         let k = new.len();
         if m0 + k > self.low_rank_cap {
@@ -276,7 +284,7 @@ impl Solver {
             }
         }
         let lr = &mut self.low_rank;
-        for (b, ch) in &new {
+        for (b, ch) in new {
             lr.base.push(*b);
             lr.g.push(ch.g);
             lr.lambda.push(ch.lambda);
@@ -309,20 +317,14 @@ impl Solver {
         }
         lr.lu.clone_from(&c);
         lr.c = c;
-        if !lu_factor(&mut lr.lu, &mut lr.pivots, m) {
-            return false;
-        }
-        for (i, code, slip) in changed {
-            lr.rep_code[i] = code;
-            lr.rep_slip[i] = slip;
-        }
-        true
+        lu_factor(&mut lr.lu, &mut lr.pivots, m)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::material::MaterialSource;
 
     #[test]
     fn lu_solves_an_indefinite_system_and_refuses_a_singular_one() {
@@ -351,12 +353,6 @@ mod tests {
         }
         assert!(!lu_factor(&mut s, &mut piv, m));
     }
-}
-
-#[cfg(test)]
-mod inverse_tests {
-    use super::super::*;
-    use crate::material::MaterialSource;
 
     #[test]
     fn updated_preconditioner_is_the_inverse_of_the_current_stiffness() {
