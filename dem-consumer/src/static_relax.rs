@@ -153,6 +153,12 @@ const MAX_NEWTON_STEPS: usize = 60;
 /// frames of the 10×10×20 Table 2 drying stopped at 10⁻⁸ and 10⁻⁵ with
 /// the cut-off; 30 % more time with friction without it).
 const NEWTON_STALLS: usize = 20;
+/// Inexact outer iteration: a Tresca solve after which the slip limits
+/// moved by Δ is followed by one solved to this fraction of Δ.
+const OUTER_FORCING: f64 = 0.1;
+/// The loosest Tresca solve, as a fraction of the load (the frame's
+/// elastic predictor and the first solve after a break).
+const OUTER_CAP: f64 = 1e-4;
 /// Inexact Newton: the tangent solve stops at this fraction of the
 /// current residual.
 const NEWTON_FORCING: f64 = 1e-3;
@@ -823,7 +829,9 @@ impl Solver {
     /// and the iteration cannot cycle. With linear laws over a step this is
     /// PCG restarted from the true residual. True if the solve reached the
     /// tolerance (or the laws' round-off floor).
-    fn solve_round(&mut self, dem: &mut Dem) -> Result<bool, String> {
+    /// One Tresca solve to `max(loose, SOLVE_TOLERANCE ‖F‖)` [N]. Returns
+    /// (reached that tolerance, `loose` was below the tight one).
+    fn solve_round(&mut self, dem: &mut Dem, loose: f64) -> Result<(bool, bool), String> {
         let mut nonlinear = self.linearise(dem);
         self.prepare(dem)?;
         // The force scale of the tolerances: this frame's load, or the
@@ -838,7 +846,8 @@ impl Solver {
             .sum::<f64>()
             .max(self.load_scale_sq)
             .sqrt();
-        let tol = SOLVE_TOLERANCE * fnorm;
+        let tight = SOLVE_TOLERANCE * fnorm;
+        let tol = tight.max(loose.min(OUTER_CAP * fnorm));
         let mut r = std::mem::take(&mut self.r);
         let mut r_start = std::mem::take(&mut self.r_start);
         let mut load = std::mem::take(&mut self.load_q);
@@ -960,7 +969,7 @@ impl Solver {
         self.load_q = load;
         self.x = x;
         self.pcg = work;
-        result.map(|()| solved)
+        result.map(|()| (solved, tol <= tight))
     }
 
     /// Backtrack the Newton step `x` (already applied; residual `r`) until
@@ -1178,16 +1187,21 @@ impl Relaxation for StaticRelaxation {
         let mut broken = 0u32;
         let mut settled;
         let mut interrupted = false;
+        // Inexact outer iteration: a Tresca solve whose limits are about to
+        // move by Δ need only be solved to a fraction of Δ; the last one,
+        // which decides `settled`, is solved to the tight tolerance.
+        let first_loose = if s.mu > 0.0 { f64::INFINITY } else { 0.0 };
         loop {
             settled = false;
             // A break makes the slip-limit map a different one.
             s.anderson.reset();
+            let mut loose = first_loose;
             for _ in 0..self.settings.max_limit_iterations.max(1) {
                 if protocol::interrupt::requested() {
                     interrupted = true;
                     break;
                 }
-                let solved = match s.solve_round(dem) {
+                let (solved, tight) = match s.solve_round(dem, loose) {
                     Ok(v) => v,
                     Err(e) => {
                         self.last_error = Some(e);
@@ -1199,9 +1213,15 @@ impl Relaxation for StaticRelaxation {
                 };
                 steps += 1;
                 s.counters.tresca_solves += 1;
-                if !s.update_limits(dem, tol) && solved {
-                    settled = true;
-                    break;
+                let change = s.update_limits(dem, tol);
+                if change <= tol {
+                    if solved && tight {
+                        settled = true;
+                        break;
+                    }
+                    loose = 0.0;
+                } else {
+                    loose = OUTER_FORCING * change;
                 }
             }
             if interrupted {
@@ -1211,7 +1231,7 @@ impl Relaxation for StaticRelaxation {
                 // The cap left limits updated after the last solve: solve
                 // them, so that the reported state and residual agree.
                 s.counters.limit_iterations_capped += 1;
-                if let Err(e) = s.solve_round(dem) {
+                if let Err(e) = s.solve_round(dem, 0.0) {
                     self.last_error = Some(e);
                 }
             }

@@ -54,11 +54,12 @@ impl Solver {
 
     /// One step of the Coulomb fixed point over Tresca solves: every
     /// frictional contact's slip limit becomes `μ F_n` of the current
-    /// (converged) solution, Anderson-accelerated. True if a limit moved by
-    /// more than `tol` [N].
-    pub(super) fn update_limits(&mut self, dem: &Dem, tol: f64) -> bool {
+    /// (converged) solution, Anderson-accelerated, if any limit would move
+    /// by more than `tol` [N]. Returns the largest move [N] (0 without
+    /// friction).
+    pub(super) fn update_limits(&mut self, dem: &Dem, tol: f64) -> f64 {
         if self.mu <= 0.0 {
-            return false;
+            return 0.0;
         }
         let n = self.n;
         let mut lim_x = std::mem::take(&mut self.lim_x);
@@ -99,7 +100,7 @@ impl Solver {
         }
         self.lim_x = lim_x;
         self.lim_g = lim_g;
-        changed
+        change
     }
 
     /// End of frame: turn slip and separation into shear offsets (so the
