@@ -16,6 +16,7 @@ use protocol::{Message, MessageSink, RunSummary};
 
 use crate::error::DemError;
 use crate::material::MaterialSource;
+use crate::progress::{self, ProgressSink};
 use crate::replay::{COMPLETE, replay_with, source_items};
 use crate::sweep::{Sweep, expand, file_name};
 
@@ -105,6 +106,14 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
     let mut sinks = Vec::new();
     for t in &targets {
         sinks.push(protocol::transport::open_sink(t)?);
+    }
+    let names: Vec<String> = sets.iter().map(|m| m.name.clone()).collect();
+    if let Some(bars) = (!cli.quiet).then(|| progress::bars(&names)).flatten() {
+        sinks = sinks
+            .into_iter()
+            .zip(bars)
+            .map(|(s, b)| Box::new(ProgressSink::new(s, b)) as Box<dyn MessageSink>)
+            .collect();
     }
     let source = protocol::transport::open_source(&cli.input)?;
     // Also for one set: the reader thread may block in a read of a live

@@ -30,6 +30,7 @@ pub mod kernel;
 pub mod lattice;
 pub mod material;
 pub mod parallel_bond;
+pub mod progress;
 pub mod relax;
 pub mod replay;
 pub mod state;
