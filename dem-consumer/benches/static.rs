@@ -9,7 +9,9 @@
 //! override a material key for the recordings, e.g. `contact.friction=0`;
 //! `-- --frames N` to replay only a recording's first N frames;
 //! `-- --low-rank N` to cap the low-rank update of the factor at N columns,
-//! 0 = off; `-- --no-synthetic` to replay the recordings only).
+//! 0 = off; `-- --outer-forcing X` for the inexact Coulomb iteration's
+//! forcing, 0 = every Tresca solve tight; `-- --no-synthetic` to replay
+//! the recordings only).
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -157,12 +159,15 @@ fn main() {
             "--low-rank" => {
                 settings.low_rank_columns = w[1].parse().unwrap_or(settings.low_rank_columns)
             }
+            "--outer-forcing" => {
+                settings.outer_forcing = w[1].parse().unwrap_or(settings.outer_forcing)
+            }
             _ => {}
         }
     }
     println!(
-        "Static engine, Table 1 material (parallel bonds, rotation), 1 thread; synthetic drying at force scale {FORCE_SCALE_N:e} N; low-rank update capped at {} columns",
-        settings.low_rank_columns
+        "Static engine, Table 1 material (parallel bonds, rotation), 1 thread; synthetic drying at force scale {FORCE_SCALE_N:e} N; low-rank update capped at {} columns; outer forcing {}",
+        settings.low_rank_columns, settings.outer_forcing
     );
     println!(
         "| lattice | input | frames | wall s | frames/s | breaks | factorisations | PCG its/frame | Tresca solves/frame | per factorisation | per solve | unconverged frames | line-search steps | low-rank columns | entries of L |"

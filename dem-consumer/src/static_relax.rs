@@ -153,9 +153,6 @@ const MAX_NEWTON_STEPS: usize = 60;
 /// frames of the 10×10×20 Table 2 drying stopped at 10⁻⁸ and 10⁻⁵ with
 /// the cut-off; 30 % more time with friction without it).
 const NEWTON_STALLS: usize = 20;
-/// Inexact outer iteration: a Tresca solve after which the slip limits
-/// moved by Δ is followed by one solved to this fraction of Δ.
-const OUTER_FORCING: f64 = 0.1;
 /// The loosest Tresca solve, as a fraction of the load (the frame's
 /// elastic predictor and the first solve after a break).
 const OUTER_CAP: f64 = 1e-4;
@@ -204,6 +201,11 @@ pub struct StaticSettings {
     /// Column cap of the low-rank (Woodbury) update of `K0` (see
     /// [`low_rank`]); 0 = none: every stiffness change is left to PCG.
     pub low_rank_columns: usize,
+    /// Inexact outer (Coulomb) iteration: a Tresca solve after which the
+    /// slip limits moved by Δ is followed by one solved only to this
+    /// fraction of Δ (0 = every Tresca solve to the tight tolerance). The
+    /// solve that ends the iteration is always tight.
+    pub outer_forcing: f64,
 }
 
 impl Default for StaticSettings {
@@ -214,6 +216,7 @@ impl Default for StaticSettings {
             refactor_after: 30,
             factor_cost_iterations: 20,
             low_rank_columns: 120,
+            outer_forcing: 0.1,
         }
     }
 }
@@ -1190,7 +1193,12 @@ impl Relaxation for StaticRelaxation {
         // Inexact outer iteration: a Tresca solve whose limits are about to
         // move by Δ need only be solved to a fraction of Δ; the last one,
         // which decides `settled`, is solved to the tight tolerance.
-        let first_loose = if s.mu > 0.0 { f64::INFINITY } else { 0.0 };
+        let forcing = self.settings.outer_forcing;
+        let first_loose = if s.mu > 0.0 && forcing > 0.0 {
+            f64::INFINITY
+        } else {
+            0.0
+        };
         loop {
             settled = false;
             // A break makes the slip-limit map a different one.
@@ -1221,7 +1229,7 @@ impl Relaxation for StaticRelaxation {
                     }
                     loose = 0.0;
                 } else {
-                    loose = OUTER_FORCING * change;
+                    loose = forcing * change;
                 }
             }
             if interrupted {

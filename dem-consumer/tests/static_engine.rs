@@ -277,6 +277,56 @@ fn frictional_bonded_lattice_breaks_into_a_coulomb_equilibrium() {
 }
 
 #[test]
+fn inexact_coulomb_iteration_gives_the_tight_solution() {
+    // Law: the Coulomb fixed point has one solution whatever the accuracy
+    // of its intermediate Tresca solves, as long as the last one is
+    // tight. With friction (Table 1, μ = 0.5) and breaking bonds, solving
+    // every intermediate Tresca problem only to 0.1 of the next slip-limit
+    // change gives the same breaks in the same order at the same stresses
+    // (10⁻⁹ of the strength) and every frame converged, for fewer
+    // preconditioner applications than solving each one to 10⁻¹⁴.
+    let dims = [4, 4, 6];
+    let fs = 1e-7;
+    let strength = 1.6e4;
+    let load = drying_load(dims, fs);
+    let run = |forcing: f64| {
+        let mut s = dem(dims, ALUMINA, &[], fs);
+        let mut engine = StaticRelaxation::new(StaticSettings {
+            outer_forcing: forcing,
+            ..Default::default()
+        });
+        let mut all = Vec::new();
+        for factor in [1.0, 1.5, 0.5] {
+            for (f, l0) in s.particles.external_force_n.iter_mut().zip(&load) {
+                *f = l0.map(|v| v * factor);
+            }
+            let (out, breaks) = solve_static(&mut s, &mut engine);
+            assert!(out.converged, "forcing {forcing}, load ×{factor}: {out:?}");
+            all.extend(breaks);
+        }
+        (all, engine.counters())
+    };
+    let (tight_breaks, tight) = run(0.0);
+    let (loose_breaks, loose) = run(StaticSettings::default().outer_forcing);
+    assert!(tight_breaks.len() > 5, "the load was meant to break bonds");
+    assert_eq!(tight_breaks.len(), loose_breaks.len());
+    for (a, b) in tight_breaks.iter().zip(&loose_breaks) {
+        assert_eq!((a.0, a.1.kind, a.2), (b.0, b.1.kind, b.2));
+        for (x, y) in [
+            (a.1.normal_stress_pa, b.1.normal_stress_pa),
+            (a.1.shear_stress_pa, b.1.shear_stress_pa),
+        ] {
+            assert!((x - y).abs() < 1e-9 * strength, "{a:?} vs {b:?}");
+        }
+    }
+    eprintln!("tight {tight:?}\nloose {loose:?}");
+    assert!(
+        loose.solves < tight.solves,
+        "loose {loose:?} vs tight {tight:?}"
+    );
+}
+
+#[test]
 fn low_rank_update_gives_the_refactorised_solution() {
     // Law (Woodbury identity): after bonds break and contacts open, K0⁻¹
     // updated by the low-rank columns is the exact inverse of the current
