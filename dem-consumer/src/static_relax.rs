@@ -58,7 +58,11 @@
 //! cuts back to the nearest kink step after step; the residual keeps the
 //! exact law, so the solution does not change. The frame has converged when no limit moves by
 //! more than 10⁻¹² of the largest applied force and the Newton solve is at
-//! `10⁻¹⁴ ‖F‖`. At the end of the frame the shear offset is moved so that
+//! `10⁻¹⁴ ‖F‖`. The intermediate Tresca solves need not be that exact
+//! (inexact outer iteration, [`StaticSettings::outer_forcing`]): after a
+//! solve that moved the limits by Δ the next is solved to 0.1 Δ (at most
+//! 10⁻⁴ of the load), and only the solve that ends the iteration is tight
+//! (half the time of the 5×5×10 friction replay; same breaks, tested). At the end of the frame the shear offset is moved so that
 //! the elastic law gives the frame's shear force (a separated contact's is
 //! reset, as in the dynamic engine). Bond breakage by sequential
 //! break-and-resolve: after the contact laws have converged, the intact bond
