@@ -22,6 +22,44 @@ fn solve_static(
     (out, breaks)
 }
 
+/// Solve `load` scaled by each of `factors` in turn (one frame each, every
+/// one must converge); the breaks of all frames in order. `each` sees the
+/// state after every frame.
+fn breaks_under_loads(
+    s: &mut Dem,
+    engine: &mut StaticRelaxation,
+    load: &[V3],
+    factors: &[f64],
+    mut each: impl FnMut(&Dem),
+) -> Vec<(u32, BreakEvent, u64)> {
+    let mut all = Vec::new();
+    for &factor in factors {
+        for (f, l0) in s.particles.external_force_n.iter_mut().zip(load) {
+            *f = l0.map(|v| v * factor);
+        }
+        let (out, breaks) = solve_static(s, engine);
+        assert!(out.converged, "load ×{factor}: {out:?}");
+        all.extend(breaks);
+        each(s);
+    }
+    all
+}
+
+/// Two engine paths reached the same equilibria: the same breaks (bond,
+/// kind, order in the frame) at the same stresses, to 10⁻⁹ of `strength`.
+fn assert_same_breaks(a: &[(u32, BreakEvent, u64)], b: &[(u32, BreakEvent, u64)], strength: f64) {
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(b) {
+        assert_eq!((x.0, x.1.kind, x.2), (y.0, y.1.kind, y.2));
+        for (u, v) in [
+            (x.1.normal_stress_pa, y.1.normal_stress_pa),
+            (x.1.shear_stress_pa, y.1.shear_stress_pa),
+        ] {
+            assert!((u - v).abs() < 1e-9 * strength, "{x:?} vs {y:?}");
+        }
+    }
+}
+
 fn solve_dynamic(dem: &mut Dem, tolerance: f64, max_steps: u64) -> RelaxOutcome {
     dem.external_forces_changed();
     let mut e = DynamicRelaxation::new(tolerance, max_steps, 1, 0);
@@ -295,30 +333,13 @@ fn inexact_coulomb_iteration_gives_the_tight_solution() {
             outer_forcing: forcing,
             ..Default::default()
         });
-        let mut all = Vec::new();
-        for factor in [1.0, 1.5, 0.5] {
-            for (f, l0) in s.particles.external_force_n.iter_mut().zip(&load) {
-                *f = l0.map(|v| v * factor);
-            }
-            let (out, breaks) = solve_static(&mut s, &mut engine);
-            assert!(out.converged, "forcing {forcing}, load ×{factor}: {out:?}");
-            all.extend(breaks);
-        }
-        (all, engine.counters())
+        let breaks = breaks_under_loads(&mut s, &mut engine, &load, &[1.0, 1.5, 0.5], |_| {});
+        (breaks, engine.counters())
     };
     let (tight_breaks, tight) = run(0.0);
     let (loose_breaks, loose) = run(StaticSettings::default().outer_forcing);
     assert!(tight_breaks.len() > 5, "the load was meant to break bonds");
-    assert_eq!(tight_breaks.len(), loose_breaks.len());
-    for (a, b) in tight_breaks.iter().zip(&loose_breaks) {
-        assert_eq!((a.0, a.1.kind, a.2), (b.0, b.1.kind, b.2));
-        for (x, y) in [
-            (a.1.normal_stress_pa, b.1.normal_stress_pa),
-            (a.1.shear_stress_pa, b.1.shear_stress_pa),
-        ] {
-            assert!((x - y).abs() < 1e-9 * strength, "{a:?} vs {b:?}");
-        }
-    }
+    assert_same_breaks(&tight_breaks, &loose_breaks, strength);
     eprintln!("tight {tight:?}\nloose {loose:?}");
     assert!(
         loose.solves < tight.solves,
@@ -348,34 +369,18 @@ fn low_rank_update_gives_the_refactorised_solution() {
             low_rank_columns: columns,
             ..Default::default()
         });
-        let mut all = Vec::new();
         let mut first_disp = Vec::new();
-        for factor in [1.0, 1.5, 0.5, 2.0] {
-            for (f, l0) in s.particles.external_force_n.iter_mut().zip(&load) {
-                *f = l0.map(|v| v * factor);
-            }
-            let (out, breaks) = solve_static(&mut s, &mut engine);
-            assert!(out.converged, "columns {columns}, load ×{factor}: {out:?}");
-            all.extend(breaks);
+        let breaks = breaks_under_loads(&mut s, &mut engine, &load, &[1.0, 1.5, 0.5, 2.0], |s| {
             if first_disp.is_empty() {
                 first_disp = s.particles.displacement_m.clone();
             }
-        }
-        (all, first_disp, engine.counters())
+        });
+        (breaks, first_disp, engine.counters())
     };
     let (plain_breaks, plain_disp, plain) = run(0);
     let (lr_breaks, lr_disp, lr) = run(StaticSettings::default().low_rank_columns);
     assert!(plain_breaks.len() > 10, "the load was meant to break bonds");
-    assert_eq!(plain_breaks.len(), lr_breaks.len());
-    for (a, b) in plain_breaks.iter().zip(&lr_breaks) {
-        assert_eq!((a.0, a.1.kind, a.2), (b.0, b.1.kind, b.2));
-        for (x, y) in [
-            (a.1.normal_stress_pa, b.1.normal_stress_pa),
-            (a.1.shear_stress_pa, b.1.shear_stress_pa),
-        ] {
-            assert!((x - y).abs() < 1e-9 * strength, "{a:?} vs {b:?}");
-        }
-    }
+    assert_same_breaks(&plain_breaks, &lr_breaks, strength);
     let diff = max_rel_diff(&lr_disp, &plain_disp);
     assert!(diff < 1e-9, "displacements differ by {diff:e}");
     assert_eq!(plain.low_rank_columns, 0);
