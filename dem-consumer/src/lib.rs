@@ -6,8 +6,10 @@
 //! rebuilt from the header ([`lattice`]), every frame's forces are applied
 //! onto the last state ([`frame`]) and the aggregate is relaxed to
 //! quasi-static equilibrium ([`relax`]) by damped explicit steps
-//! ([`kernel`], [`dem`]) or solved as linear statics with an active set
-//! ([`static_relax`]), recording every bond that breaks ([`replay`]).
+//! ([`kernel`], [`dem`]) or solved exactly as small-displacement statics
+//! with sequential break-and-resolve ([`static_relax`]), recording every
+//! bond that breaks ([`replay`]; a terminal shows a progress line,
+//! [`progress`]).
 //!
 //! Physics (DESIGN §3; Cundall & Strack; Potyondy & Cundall 2004): linear
 //! contacts with Coulomb friction ([`contact`]), contact bonds
