@@ -27,14 +27,14 @@ pub struct Dem {
     pub particles: Particles,
     pub bonds: Bonds,
     pub effects: Effects,
-    /// Particle mass after mass scaling [kg].
+    /// Particle mass after mass scaling \[kg\].
     pub mass_kg: f64,
     /// Moment of inertia 2/5 m R² after mass scaling [kg m²].
     pub inertia_kg_m2: f64,
     pub time_step_bound: TimeStepBound,
     /// Breaks of the last step, sorted by bond id.
     pub breaks: Vec<(u32, BreakEvent)>,
-    /// Mean |external force| of the current frame [N].
+    /// Mean |external force| of the current frame \[N\].
     pub mean_external_force_n: f64,
     intact_contact_bonds: u64,
     intact_parallel_bonds: u64,
@@ -281,7 +281,7 @@ impl Dem {
         )
     }
 
-    /// Translational + rotational kinetic energy [J] (half-step velocities).
+    /// Translational + rotational kinetic energy \[J\] (half-step velocities).
     pub fn kinetic_energy_j(&self) -> f64 {
         let p = &self.particles;
         let mut e = 0.0;
@@ -297,7 +297,7 @@ impl Dem {
         e
     }
 
-    /// Largest particle displacement since the start [m].
+    /// Largest particle displacement since the start \[m\].
     pub fn max_displacement_m(&self) -> f64 {
         self.particles
             .displacement_m

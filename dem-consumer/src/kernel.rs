@@ -60,7 +60,7 @@ pub struct BreakEvent {
     pub kind: CrackKind,
     pub normal_stress_pa: f64,
     pub shear_stress_pa: f64,
-    /// Mean displacement of the two particles at break [m].
+    /// Mean displacement of the two particles at break \[m\].
     pub mean_displacement_m: V3,
 }
 

@@ -19,6 +19,10 @@
 //! effects a material names run ([`effects`]); results do not depend on the
 //! number of threads.
 
+// The engines' module docs explain their private parts to maintainers
+// (`cargo doc --document-private-items`); links to them are intended.
+#![allow(rustdoc::private_intra_doc_links)]
+
 pub mod cli;
 pub mod contact;
 pub mod contact_bond;

@@ -10,7 +10,7 @@ use crate::vec3::V3;
 
 #[derive(Debug, Clone)]
 pub struct Particles {
-    /// Displacement from the reference lattice position [m]. Storing
+    /// Displacement from the reference lattice position \[m\]. Storing
     /// displacements, not positions, keeps full precision for the tiny
     /// (≪ R) deformations of a stiff aggregate.
     pub displacement_m: Vec<V3>,
@@ -18,7 +18,7 @@ pub struct Particles {
     pub velocity_m_s: Vec<V3>,
     /// Angular velocity [rad/s]; stays zero unless rotation is integrated.
     pub angular_velocity_rad_s: Vec<V3>,
-    /// Capillary force of the current frame [N].
+    /// Capillary force of the current frame \[N\].
     pub external_force_n: Vec<V3>,
     /// 1/m [1/kg]; 0 fixes a particle's translation (tests only).
     pub inverse_mass_kg: Vec<f64>,
@@ -54,9 +54,9 @@ pub struct BondDir {
     pub exists: Vec<bool>,
     /// A contact or parallel bond is still intact (always false for bond model `none`).
     pub intact: Vec<bool>,
-    /// Incremental contact shear force on the upper particle [N].
+    /// Incremental contact shear force on the upper particle \[N\].
     pub contact_shear_n: Vec<V3>,
-    /// Parallel-bond shear force on the upper particle [N].
+    /// Parallel-bond shear force on the upper particle \[N\].
     pub bond_shear_n: Vec<V3>,
     /// Parallel-bond moment on the upper particle [N m] (−this on the lower).
     pub bond_moment_nm: Vec<V3>,

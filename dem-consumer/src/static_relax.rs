@@ -2,8 +2,8 @@
 //! small-displacement equilibrium `K u = F` of the bonded lattice, instead
 //! of being stepped towards it (DESIGN §3; issue 8).
 //!
-//! **Degrees of freedom.** Six per particle: displacement `u` [m] and
-//! rotation `θ` [rad]. The linear system is written in `q = (u, Rθ)` so that
+//! **Degrees of freedom.** Six per particle: displacement `u` \[m\] and
+//! rotation `θ` \[rad\]. The linear system is written in `q = (u, Rθ)` so that
 //! every entry of `K` is in N/m and one grounding ε applies to all DOFs.
 //! Rotations are held at zero when the material does not integrate rotation
 //! (as the dynamic engine, which never turns such particles); a particle with
@@ -244,9 +244,9 @@ pub struct StaticCounters {
     pub low_rank_columns: u64,
     pub frames: u64,
     pub breaks: u64,
-    /// Time spent in numeric factorisations [s].
+    /// Time spent in numeric factorisations \[s\].
     pub factor_time_s: f64,
-    /// Time spent in triangular solves [s].
+    /// Time spent in triangular solves \[s\].
     pub solve_time_s: f64,
 }
 
@@ -318,7 +318,7 @@ impl StaticRelaxation {
             .map_or(0, Factor::len)
     }
 
-    /// Rotation of every particle [rad] (the dynamic state has none).
+    /// Rotation of every particle \[rad\] (the dynamic state has none).
     pub fn rotations(&self) -> Option<&[V3]> {
         self.state.as_ref().map(|s| s.theta.as_slice())
     }
@@ -328,7 +328,7 @@ impl StaticRelaxation {
         self.state.as_ref().map(|s| s.pairs[d].closed[p])
     }
 
-    /// Net generalised force on every particle (force [N], moment [N m])
+    /// Net generalised force on every particle (force \[N\], moment [N m])
     /// of the current state: `F_ext + Σ pair forces`.
     pub fn particle_imbalance(&self, dem: &Dem) -> Option<Vec<(V3, V3)>> {
         let s = self.state.as_ref()?;
@@ -351,7 +351,7 @@ struct PairDir {
     /// Shear offset committed at the end of the last frame: a closed
     /// contact's elastic trial shear force is `−K_s (δ_s − s0)`.
     s0: Vec<V3>,
-    /// Slip limit `μ F_n` of a closed frictional contact [N], frozen
+    /// Slip limit `μ F_n` of a closed frictional contact \[N\], frozen
     /// during one Newton solve (Tresca) and updated between them (Coulomb).
     limit: Vec<f64>,
     /// The contact slipped at the last linearisation: its shear tangent is
@@ -364,7 +364,7 @@ struct PairDir {
 /// Forces of one pair from the linearised laws.
 #[derive(Debug, Clone, Copy, Default)]
 struct PairForces {
-    /// Force on the upper particle (−this on the lower) [N].
+    /// Force on the upper particle (−this on the lower) \[N\].
     force: V3,
     moment_lower: V3,
     moment_upper: V3,
@@ -373,10 +373,10 @@ struct PairForces {
     bond_normal: f64,
     bond_shear: V3,
     bond_moment: V3,
-    /// Tangential relative displacement of the contact points [m].
+    /// Tangential relative displacement of the contact points \[m\].
     delta_s: V3,
     overlap: f64,
-    /// Elastic energy of the pair's laws at this state [J] (the Tresca
+    /// Elastic energy of the pair's laws at this state \[J\] (the Tresca
     /// shear's is the Huber function whose gradient is the return mapping).
     energy: f64,
 }
@@ -432,7 +432,7 @@ struct Solver {
     /// Projected load of the current step (the energy's work term).
     load_q: Vec<f64>,
     /// Force band around a contact law's kink inside which the tangent
-    /// takes the stiffer side [N] ([`KINK_FRACTION`] of the frame's
+    /// takes the stiffer side \[N\] ([`KINK_FRACTION`] of the frame's
     /// largest load).
     kink_n: f64,
     counters: StaticCounters,
@@ -451,7 +451,7 @@ struct Solver {
     /// Woodbury update of `K0` to the current codes, and its column cap.
     low_rank: low_rank::LowRank,
     low_rank_cap: usize,
-    /// Largest ‖F_ext‖² of any frame so far [N²] (the residual's scale).
+    /// Largest ‖F_ext‖² of any frame so far \[N²\] (the residual's scale).
     load_scale_sq: f64,
 }
 
@@ -802,7 +802,7 @@ impl Solver {
         }
     }
 
-    /// Total potential energy `Σ U_pair − load · q` [J] of the current
+    /// Total potential energy `Σ U_pair − load · q` \[J\] of the current
     /// state, and a scale of its round-off (the sum of magnitudes).
     fn energy(&self, dem: &Dem, load: &[f64]) -> (f64, f64) {
         let mut e = 0.0;
@@ -836,7 +836,7 @@ impl Solver {
     /// and the iteration cannot cycle. With linear laws over a step this is
     /// PCG restarted from the true residual. True if the solve reached the
     /// tolerance (or the laws' round-off floor).
-    /// One Tresca solve to `max(loose, SOLVE_TOLERANCE ‖F‖)` [N]. Returns
+    /// One Tresca solve to `max(loose, SOLVE_TOLERANCE ‖F‖)` \[N\]. Returns
     /// (reached that tolerance, `loose` was below the tight one).
     fn solve_round(&mut self, dem: &mut Dem, loose: f64) -> Result<(bool, bool), String> {
         let mut nonlinear = self.linearise(dem);

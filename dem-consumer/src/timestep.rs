@@ -37,7 +37,7 @@ pub struct TimeStepBound {
     pub omega_sq_max: f64,
     /// Upper bound of the largest mass-normalised damping eigenvalue [1/s].
     pub damping_max: f64,
-    /// Stability limit 2/(c/2 + √(ω² + c²/4)) [s].
+    /// Stability limit 2/(c/2 + √(ω² + c²/4)) \[s\].
     pub critical_s: f64,
 }
 

@@ -39,7 +39,7 @@ pub struct TopicInfo {
     pub schema: String,
     pub schema_encoding: String,
     pub message_encoding: String,
-    /// Log time of the first and last message, as seconds (log time [ns] /
+    /// Log time of the first and last message, as seconds (log time \[ns\] /
     /// 1e9: drying seconds for this project's topics).
     pub log_time_s: [f64; 2],
 }

@@ -67,7 +67,7 @@ impl Lattice {
         self.size.iter().product()
     }
 
-    /// Lattice spacing = particle diameter [m].
+    /// Lattice spacing = particle diameter \[m\].
     pub fn spacing_m(&self) -> f64 {
         2.0 * self.radius_m
     }
@@ -81,7 +81,7 @@ impl Lattice {
         c[0] + self.size[0] * (c[1] + self.size[1] * c[2])
     }
 
-    /// Reference position of particle `p` [m].
+    /// Reference position of particle `p` \[m\].
     pub fn position_m(&self, p: usize) -> [f64; 3] {
         self.coords(p).map(|c| c as f64 * self.spacing_m())
     }
@@ -149,7 +149,7 @@ impl Lattice {
         }
     }
 
-    /// Extent of the particle centres: the far corner [m] (the near one is 0).
+    /// Extent of the particle centres: the far corner \[m\] (the near one is 0).
     pub fn extent_m(&self) -> [f64; 3] {
         self.size.map(|n| (n - 1) as f64 * self.spacing_m())
     }

@@ -2,7 +2,7 @@
 //! frame, `particles_<seq>.vtp` (points), `bonds_<seq>.vtp` (lines) and,
 //! with throat data, `throats_<seq>.vtp` (lines). The `.pvd` lists them as
 //! parts 0, 1, 2 of each time step (ParaView shows a multiblock), at the
-//! frame's drying time [s].
+//! frame's drying time \[s\].
 //!
 //! Per frame:
 //! - particles: reference position `2R·(i,j,k)`; `displacement_m` from the

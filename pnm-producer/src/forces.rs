@@ -77,7 +77,7 @@ impl Incidence {
         self.ptr[p] as usize..self.ptr[p + 1] as usize
     }
 
-    /// F_p [N] for the current saturations.
+    /// F_p \[N\] for the current saturations.
     pub fn force(&self, p: usize, phase: &Phase, scale_n: f64) -> [f64; 3] {
         let mut s = [0.0; 3];
         for k in self.faces(p) {

@@ -105,7 +105,7 @@ impl ForceTracker {
         self.time_s += t0.elapsed().as_secs_f64();
     }
 
-    /// Largest |F_now − F_last frame| [N] (after [`ForceTracker::update`]).
+    /// Largest |F_now − F_last frame| \[N\] (after [`ForceTracker::update`]).
     pub fn max_change_n(&self) -> f64 {
         self.changed_list
             .iter()

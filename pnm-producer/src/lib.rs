@@ -6,7 +6,7 @@
 //! (Eq. 1 on the gas domain), [`clusters`] (liquid connectivity),
 //! [`regime`] (how evaporation is taken out of the liquid), [`forces`]
 //! (Eq. 11), [`simulation`] (the event loop, one emptying per step),
-//! [`frames`] (what is written when), [`run`] (a recording: header, frames,
+//! [`frames`] (what is written when), [`run()`] (a recording: header, frames,
 //! end record).
 
 pub mod clusters;

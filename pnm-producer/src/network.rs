@@ -46,7 +46,7 @@ pub struct Network {
     pub throat_count: usize,
     /// Node layers of the boundary layer; the far field is one layer above.
     pub bl_layers: usize,
-    /// Length of the last link, from the top node layer to the far field [m].
+    /// Length of the last link, from the top node layer to the far field \[m\].
     pub bl_top_link_m: f64,
     /// Network cells plus boundary-layer nodes.
     pub node_count: usize,
@@ -279,7 +279,7 @@ impl Network {
         [n % cx, (n / cx) % cy, n / (cx * cy)]
     }
 
-    /// Position of a node [m]: cell centres at `2R·(a+½, b+½, c+½)`;
+    /// Position of a node \[m\]: cell centres at `2R·(a+½, b+½, c+½)`;
     /// boundary-layer layer m at `L·(m+1)` above the top cell centres.
     pub fn node_position_m(&self, n: usize) -> [f64; 3] {
         let l = self.pore_length_m;
@@ -339,7 +339,7 @@ impl Network {
         }
     }
 
-    /// Centre of a throat's face = centre of the cylinder [m].
+    /// Centre of a throat's face = centre of the cylinder \[m\].
     pub fn face_centre_m(&self, t: usize) -> [f64; 3] {
         let ps = self.face_particles(t);
         let l = self.pore_length_m;
@@ -356,7 +356,7 @@ impl Network {
         p[0] + self.particles[0] * (p[1] + self.particles[1] * p[2])
     }
 
-    /// Liquid volume of a full throat: a cylinder of length L [m³].
+    /// Liquid volume of a full throat: a cylinder of length L \[m³\].
     pub fn throat_volume_m3(&self, t: usize) -> f64 {
         let r = self.throat_radius_m[t];
         PI * r * r * self.pore_length_m
@@ -411,7 +411,7 @@ pub fn draw_radii(count: usize, seed: u64, mean: f64, std: f64, k: f64) -> Vec<f
         .collect()
 }
 
-/// Reads one radius [m] per line in throat order. Blank lines and `#`
+/// Reads one radius \[m\] per line in throat order. Blank lines and `#`
 /// comments are skipped; anything else that is not a number in (0, R] is an
 /// error naming the line.
 pub fn read_radii(path: &str, expected: usize, r_max: f64) -> Result<Vec<f64>, Error> {

@@ -73,7 +73,7 @@ impl IndexSet {
 
 #[derive(Debug, Clone)]
 pub struct Phase {
-    /// Liquid left in each throat [kg].
+    /// Liquid left in each throat \[kg\].
     pub mass_kg: Vec<f64>,
     pub full_mass_kg: Vec<f64>,
     /// Holds liquid (cleared only by [`Phase::empty_throat`], so a throat

@@ -34,7 +34,7 @@ pub struct Scene {
 pub struct Lattice {
     /// Particles along x, y, z (z up; the top face evaporates).
     pub particles: [u32; 3],
-    /// Particle radius R [m]; lattice spacing = throat length L = 2R.
+    /// Particle radius R \[m\]; lattice spacing = throat length L = 2R.
     pub particle_radius_m: f64,
 }
 
@@ -46,7 +46,7 @@ pub struct Network {
     pub throat_radius_std_m: f64,
     /// Draws outside mean ± this many standard deviations are redrawn.
     pub throat_radius_truncation_sigmas: f64,
-    /// One radius [m] per line in throat order, replacing the random draw.
+    /// One radius \[m\] per line in throat order, replacing the random draw.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub radii_file: Option<String>,
 }
@@ -54,7 +54,7 @@ pub struct Network {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BoundaryLayer {
-    /// Distance b [m] from the outer ends of the surface throats to the
+    /// Distance b \[m\] from the outer ends of the surface throats to the
     /// plane held at the far-field vapour pressure.
     pub thickness_m: f64,
 }
@@ -66,7 +66,7 @@ pub struct Air {
     pub temperature_k: f64,
     /// Far-field relative humidity p_v,∞ / p_v*, in [0, 1).
     pub relative_humidity: f64,
-    /// Far-field vapour pressure [Pa]; if set, `relative_humidity` must be 0.
+    /// Far-field vapour pressure \[Pa\]; if set, `relative_humidity` must be 0.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub far_field_vapour_pressure_pa: Option<f64>,
     /// Binary diffusivity δ of water vapour in air [m²/s].
@@ -77,7 +77,7 @@ pub struct Air {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Water {
-    /// Saturation vapour pressure p_v* at the scene temperature [Pa].
+    /// Saturation vapour pressure p_v* at the scene temperature \[Pa\].
     pub saturation_vapour_pressure_pa: f64,
     pub density_kg_m3: f64,
     pub surface_tension_n_m: f64,
@@ -132,7 +132,7 @@ pub enum SolverKind {
 }
 
 impl SolverKind {
-    /// Network size [throats] from which `Auto` picks the local solver:
+    /// Network size \[throats\] from which `Auto` picks the local solver:
     /// the measured crossover of their CPU times at the default tolerance
     /// (README, "Benchmark").
     pub const AUTO_LOCAL_MIN_THROATS: usize = 80_000;
@@ -170,7 +170,7 @@ pub struct Vapour {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Forces {
-    /// f of Eq. 11 [N]; absent = (2σ/r̄)·L².
+    /// f of Eq. 11 \[N\]; absent = (2σ/r̄)·L².
     #[serde(skip_serializing_if = "Option::is_none")]
     pub scale_n: Option<f64>,
 }
@@ -189,7 +189,7 @@ pub struct Frames {
     pub policy: FramePolicyKind,
     /// `delta_saturation`: emit once saturation fell by this much since the last frame.
     pub delta_saturation: f64,
-    /// `force_change`: emit once some particle force moved by more than this [N].
+    /// `force_change`: emit once some particle force moved by more than this \[N\].
     pub force_change_n: f64,
     /// A full keyframe at frame 0 and every this many frames.
     pub keyframe_interval: u32,
@@ -303,7 +303,7 @@ impl Default for Output {
 pub const GAS_CONSTANT_J_MOL_K: f64 = 8.314_462_618;
 
 impl Scene {
-    /// Throat length = lattice spacing L = 2R [m].
+    /// Throat length = lattice spacing L = 2R \[m\].
     pub fn pore_length_m(&self) -> f64 {
         2.0 * self.lattice.particle_radius_m
     }

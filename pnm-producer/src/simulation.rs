@@ -1,6 +1,6 @@
 //! The drying physics, one event per [`Simulation::step`]: from the
 //! saturated network to the dry one. Knows nothing about frames or sinks
-//! (that is [`crate::run`]), so tests can step it and look inside.
+//! (that is [`crate::run()`]), so tests can step it and look inside.
 //!
 //! Between events every rate is constant (quasi-steady vapour field, fixed
 //! topology), so the step to the next event is exact: Δt = min over the

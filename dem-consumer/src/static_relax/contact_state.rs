@@ -55,7 +55,7 @@ impl Solver {
     /// One step of the Coulomb fixed point over Tresca solves: every
     /// frictional contact's slip limit becomes `μ F_n` of the current
     /// (converged) solution, Anderson-accelerated, if any limit would move
-    /// by more than `tol` [N]. Returns the largest move [N] (0 without
+    /// by more than `tol` \[N\]. Returns the largest move \[N\] (0 without
     /// friction).
     pub(super) fn update_limits(&mut self, dem: &Dem, tol: f64) -> f64 {
         if self.mu <= 0.0 {

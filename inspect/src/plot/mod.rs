@@ -177,7 +177,7 @@ pub struct Chart {
     pub title: String,
     pub x: Axis,
     pub y: Axis,
-    /// Image size [px].
+    /// Image size \[px\].
     pub size: (u32, u32),
     /// Vertical marker lines at these x values (data units), with labels.
     pub x_marks: Vec<(f64, String)>,

@@ -50,7 +50,7 @@ pub struct Slice<'a> {
     /// Legend entries: text and colour of a filled disc.
     pub legend: Vec<(String, RGBAColor)>,
     pub color_bar: Option<ColorBar<'a>>,
-    /// Largest plot area [px]; the image keeps the data's aspect ratio.
+    /// Largest plot area \[px\]; the image keeps the data's aspect ratio.
     pub max_plot_px: (u32, u32),
 }
 

@@ -1,6 +1,6 @@
 //! Liquid regimes: how the evaporation at the menisci is taken out of the
 //! liquid. One module per regime, chosen by `liquid.regime`; the event loop
-//! in [`crate::run`] knows only this trait.
+//! in [`crate::run()`] knows only this trait.
 //!
 //! A regime turns the current meniscus fluxes into per-throat rates of liquid loss (flux shares from
 //! [`Phase::throat_flux`]). The loop advances time to the

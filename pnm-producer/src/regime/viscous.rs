@@ -97,15 +97,15 @@ pub struct Viscous {
     /// π r⁴/(8 ν L) per throat [kg/(s·Pa)].
     g_full: Vec<f64>,
     /// Pressure of a moving meniscus relative to p_g − 2σ/r̄:
-    /// 2σ/r̄ − 2σ/r [Pa].
+    /// 2σ/r̄ − 2σ/r \[Pa\].
     p_moving_pa: Vec<f64>,
     radius_m: Vec<f64>,
-    /// 2σ/r̄ [Pa], the offset of the solved pressures.
+    /// 2σ/r̄ \[Pa\], the offset of the solved pressures.
     p_ref_pa: f64,
     /// State of each full meniscus throat (kept across events as the
     /// iteration's starting point).
     moving: Vec<bool>,
-    /// Liquid pressure per network cell, relative to p_g − 2σ/r̄ [Pa].
+    /// Liquid pressure per network cell, relative to p_g − 2σ/r̄ \[Pa\].
     p_pa: Vec<f64>,
     extra: Vec<f64>,
     rhs: Vec<f64>,
@@ -196,7 +196,7 @@ impl Viscous {
         &self.clusters
     }
 
-    /// Liquid pressure of a cell relative to the gas, p_w − p_g [Pa], from
+    /// Liquid pressure of a cell relative to the gas, p_w − p_g \[Pa\], from
     /// the last evaluation (meaningful for liquid cells only).
     pub fn liquid_pressure_pa(&self, cell: usize) -> f64 {
         self.p_pa[cell] - self.p_ref_pa

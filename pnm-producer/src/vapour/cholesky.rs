@@ -1,7 +1,7 @@
 //! Sparse Cholesky (faer) on a growing unknown set, by bordering.
 //!
 //! A factorisation covers the unknown set U₀ of its moment (pattern and
-//! symbolic analysis of K[U₀,U₀] only, so early factors are small). Nodes
+//! symbolic analysis of K\[U₀,U₀\] only, so early factors are small). Nodes
 //! that join later are bordered onto it:
 //!
 //! ```text
@@ -78,7 +78,7 @@ impl CholeskySolver {
         })
     }
 
-    /// Factorises K[U,U] for U = `active` and solves for x₀.
+    /// Factorises K\[U,U\] for U = `active` and solves for x₀.
     fn refactor(&mut self, net: &Network, active: &[bool]) -> Result<(), Error> {
         for &v in &self.base_nodes {
             self.base_index[v as usize] = NOT_IN;

@@ -7,7 +7,7 @@
 //! The unknowns are the dry nodes. Three facts keep the work small:
 //! - A dry node's links are all gas (a liquid node has no empty throat, so
 //!   it never neighbours a dry one), so the system on any dry set U is the
-//!   principal submatrix K[U,U] of one fixed matrix K, and the right-hand
+//!   principal submatrix K\[U,U\] of one fixed matrix K, and the right-hand
 //!   side never changes: the system only ever *grows*.
 //! - A dry pocket that reaches the far field only through menisci has
 //!   u ≡ 0 exactly (all its boundary values are 0): it is not solved until
@@ -33,7 +33,7 @@ pub use cholesky::CholeskySolver;
 pub use local::LocalSolver;
 pub use refactor::RefactorSolver;
 
-/// A linear solver for K[U,U] u = b[U] on a growing set U.
+/// A linear solver for K\[U,U\] u = b\[U\] on a growing set U.
 pub trait GrowingSolver {
     /// Adds `new` to the unknowns (they were at u = 0); `active` already
     /// includes them. May leave `u` stale until [`GrowingSolver::fill`].
