@@ -87,7 +87,7 @@ pub struct ForceFrame {
 /// numbering, the same index as [`ThroatSaturations::saturation`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ThroatGeometry {
-    /// Centre of the lattice face the throat passes through \[m\].
+    /// Centre of the lattice face the throat passes through, in m.
     pub centre_m: Vec<[f64; 3]>,
     /// Direction of the throat: 0 = x, 1 = y, 2 = z (surface throats: 2).
     pub axis: Vec<u8>,
