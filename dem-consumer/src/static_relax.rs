@@ -834,10 +834,11 @@ impl Solver {
     /// limits frozen the laws are the gradient of a convex energy, so each
     /// step is cut back by an Armijo line search on it ([`Self::line_search`])
     /// and the iteration cannot cycle. With linear laws over a step this is
-    /// PCG restarted from the true residual. True if the solve reached the
-    /// tolerance (or the laws' round-off floor).
-    /// One Tresca solve to `max(loose, SOLVE_TOLERANCE ‖F‖)` \[N\]. Returns
-    /// (reached that tolerance, `loose` was below the tight one).
+    /// PCG restarted from the true residual. The tolerance is the tight
+    /// `SOLVE_TOLERANCE ‖F‖` or, if larger, `loose` \[N\] capped at
+    /// `OUTER_CAP ‖F‖` (inexact outer iteration). Returns (reached that
+    /// tolerance or the laws' round-off floor, the tolerance was the tight
+    /// one).
     fn solve_round(&mut self, dem: &mut Dem, loose: f64) -> Result<(bool, bool), String> {
         let mut nonlinear = self.linearise(dem);
         self.prepare(dem)?;
