@@ -7,7 +7,7 @@ use common::*;
 use dem_consumer::Dem;
 use dem_consumer::kernel::BreakEvent;
 use dem_consumer::relax::{DynamicRelaxation, RelaxOutcome, Relaxation};
-use dem_consumer::static_relax::{StaticRelaxation, StaticSettings};
+use dem_consumer::static_relax::{StaticCounters, StaticRelaxation, StaticSettings};
 use dem_consumer::vec3::{V3, norm};
 use protocol::{CrackKind, Message};
 
@@ -22,27 +22,38 @@ fn solve_static(
     (out, breaks)
 }
 
-/// Solve `load` scaled by each of `factors` in turn (one frame each, every
-/// one must converge); the breaks of all frames in order. `each` sees the
-/// state after every frame.
+/// Lattice of the engine-path equivalence tests (large enough to break
+/// tens of bonds, small enough for a tight reference run).
+const PATHS_DIMS: [usize; 3] = [4, 4, 6];
+/// Table 1's parallel-bond strength \[Pa\], the scale of the stress checks.
+const PATHS_STRENGTH_PA: f64 = 1.6e4;
+
+/// The breaking case of the engine-path equivalence tests: a drying load
+/// at force scale 10⁻⁷ N, scaled by each of `factors` in turn (one frame
+/// each, every one must converge), on the Table 1 lattice with
+/// `overrides`. The breaks of all frames in order and the engine's
+/// counters; `each` sees the state after every frame.
 fn breaks_under_loads(
-    s: &mut Dem,
-    engine: &mut StaticRelaxation,
-    load: &[V3],
+    overrides: &[&str],
+    settings: StaticSettings,
     factors: &[f64],
     mut each: impl FnMut(&Dem),
-) -> Vec<(u32, BreakEvent, u64)> {
+) -> (Vec<(u32, BreakEvent, u64)>, StaticCounters) {
+    let fs = 1e-7;
+    let load = drying_load(PATHS_DIMS, fs);
+    let mut s = dem(PATHS_DIMS, ALUMINA, overrides, fs);
+    let mut engine = StaticRelaxation::new(settings);
     let mut all = Vec::new();
     for &factor in factors {
-        for (f, l0) in s.particles.external_force_n.iter_mut().zip(load) {
+        for (f, l0) in s.particles.external_force_n.iter_mut().zip(&load) {
             *f = l0.map(|v| v * factor);
         }
-        let (out, breaks) = solve_static(s, engine);
+        let (out, breaks) = solve_static(&mut s, &mut engine);
         assert!(out.converged, "load ×{factor}: {out:?}");
         all.extend(breaks);
-        each(s);
+        each(&s);
     }
-    all
+    (all, engine.counters())
 }
 
 /// Two engine paths reached the same equilibria: the same breaks (bond,
@@ -323,23 +334,17 @@ fn inexact_coulomb_iteration_gives_the_tight_solution() {
     // change gives the same breaks in the same order at the same stresses
     // (10⁻⁹ of the strength) and every frame converged, for fewer
     // preconditioner applications than solving each one to 10⁻¹⁴.
-    let dims = [4, 4, 6];
-    let fs = 1e-7;
-    let strength = 1.6e4;
-    let load = drying_load(dims, fs);
     let run = |forcing: f64| {
-        let mut s = dem(dims, ALUMINA, &[], fs);
-        let mut engine = StaticRelaxation::new(StaticSettings {
+        let settings = StaticSettings {
             outer_forcing: forcing,
             ..Default::default()
-        });
-        let breaks = breaks_under_loads(&mut s, &mut engine, &load, &[1.0, 1.5, 0.5], |_| {});
-        (breaks, engine.counters())
+        };
+        breaks_under_loads(&[], settings, &[1.0, 1.5, 0.5], |_| {})
     };
     let (tight_breaks, tight) = run(0.0);
     let (loose_breaks, loose) = run(StaticSettings::default().outer_forcing);
     assert!(tight_breaks.len() > 5, "the load was meant to break bonds");
-    assert_same_breaks(&tight_breaks, &loose_breaks, strength);
+    assert_same_breaks(&tight_breaks, &loose_breaks, PATHS_STRENGTH_PA);
     eprintln!("tight {tight:?}\nloose {loose:?}");
     assert!(
         loose.solves < tight.solves,
@@ -359,28 +364,28 @@ fn low_rank_update_gives_the_refactorised_solution() {
     // fewer factorisations and PCG iterations. (Once bonds around a particle are gone, a
     // frictionless contact lets it slide freely: its displacement along
     // that mechanism is not unique, its forces are.)
-    let dims = [4, 4, 6];
-    let fs = 1e-7;
-    let strength = 1.6e4;
-    let load = drying_load(dims, fs);
     let run = |columns: usize| {
-        let mut s = dem(dims, ALUMINA, &["contact.friction=0"], fs);
-        let mut engine = StaticRelaxation::new(StaticSettings {
+        let settings = StaticSettings {
             low_rank_columns: columns,
             ..Default::default()
-        });
+        };
         let mut first_disp = Vec::new();
-        let breaks = breaks_under_loads(&mut s, &mut engine, &load, &[1.0, 1.5, 0.5, 2.0], |s| {
-            if first_disp.is_empty() {
-                first_disp = s.particles.displacement_m.clone();
-            }
-        });
-        (breaks, first_disp, engine.counters())
+        let (breaks, counters) = breaks_under_loads(
+            &["contact.friction=0"],
+            settings,
+            &[1.0, 1.5, 0.5, 2.0],
+            |s| {
+                if first_disp.is_empty() {
+                    first_disp = s.particles.displacement_m.clone();
+                }
+            },
+        );
+        (breaks, first_disp, counters)
     };
     let (plain_breaks, plain_disp, plain) = run(0);
     let (lr_breaks, lr_disp, lr) = run(StaticSettings::default().low_rank_columns);
     assert!(plain_breaks.len() > 10, "the load was meant to break bonds");
-    assert_same_breaks(&plain_breaks, &lr_breaks, strength);
+    assert_same_breaks(&plain_breaks, &lr_breaks, PATHS_STRENGTH_PA);
     let diff = max_rel_diff(&lr_disp, &plain_disp);
     assert!(diff < 1e-9, "displacements differ by {diff:e}");
     assert_eq!(plain.low_rank_columns, 0);
