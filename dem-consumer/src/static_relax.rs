@@ -84,8 +84,9 @@
 //! the answer is as exact as the old refactorise-every-change solve (the
 //! tests hold at the same tolerances). `K − K0` = opened/closed/slipping
 //! contacts and broken bonds is low rank: [`low_rank`] adds its columns
-//! to `K0` by the Woodbury identity, so the preconditioner is the exact
-//! inverse after every code change and PCG takes about one iteration per
+//! to `K0` by the Woodbury identity (applied between the factor's two
+//! triangular halves, its columns by sparse forward solves), so the
+//! preconditioner is the exact inverse after every code change and PCG takes about one iteration per
 //! Newton step (without it, about rank + 1). Past its column cap, and
 //! `K0 := K` also when one solve needs more than `refactor_after` (30)
 //! iterations, or when the iterations since the last factorisation
@@ -229,7 +230,8 @@ impl Default for StaticSettings {
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StaticCounters {
     pub factorisations: u64,
-    /// Preconditioner applications (triangular solve pairs).
+    /// Preconditioner applications (triangular solve pairs) plus low-rank
+    /// columns (each a sparse forward half-solve).
     pub solves: u64,
     /// PCG iterations (operator applications).
     pub pcg_iterations: u64,
@@ -902,14 +904,13 @@ impl Solver {
                 |v, o| self.apply_k(v, o),
                 |v, o| {
                     o.copy_from_slice(v);
-                    factor.solve_in_place(o);
+                    self.low_rank.solve(&mut factor, o, &mut scratch);
                     solves += 1;
                     for (dof, z) in o.iter_mut().enumerate() {
                         if self.held(dof) {
                             *z = 0.0;
                         }
                     }
-                    self.low_rank.apply(o, &mut scratch);
                 },
             );
             self.factor = Some(factor);

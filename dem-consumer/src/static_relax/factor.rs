@@ -11,24 +11,154 @@
 //! The symbolic analysis is done once per lattice; numeric factorisations
 //! reuse it, its value buffer and one scratch buffer (no allocation per
 //! factorisation or solve).
+//!
+//! **Split solves**: the factor is always supernodal, and its forward
+//! (`L`) and backward (`Lᵀ`) halves are exposed separately, so that the
+//! low-rank update can act between them on `L⁻¹`-space vectors and build
+//! its columns by *sparse* forward solves ([`Factor::forward_sparse`]): a
+//! right-hand side on one pair's 12 DOFs only reaches that pair's
+//! supernodes' ancestors in the elimination tree (≈ 15 % of the rows and
+//! 44 % of L's entries at 10×10×20, measured), and needs no backward half.
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::linalg::matmul::matmul;
+use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::cholesky::supernodal::{SupernodalLltRef, SymbolicSupernodalCholesky};
 use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+    CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
     factorize_symbolic_cholesky,
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Conj, MatMut, Par, Side};
+use faer::{Accum, Conj, MatMut, MatRef, Par, Side};
 use std::sync::Arc;
 
 /// Symbolic analysis, numeric values and scratch of the factor.
 pub struct Factor {
     symbolic: Arc<SymbolicCholesky<usize>>,
+    tree: Arc<Tree>,
     values: Vec<f64>,
     scratch: MemBuffer,
+    /// A vector in the factor's (permuted) order.
+    permuted: Vec<f64>,
+    /// Zero outside a running sparse forward solve.
+    sparse_work: Vec<f64>,
     ready: bool,
     ndof: usize,
+}
+
+/// The supernodal elimination tree and the fill-reducing permutation.
+#[derive(Debug)]
+struct Tree {
+    /// Supernode of each (permuted) column.
+    supernode_of: Vec<usize>,
+    /// Parent supernode; `usize::MAX` at a root.
+    parent: Vec<usize>,
+    /// Permuted position of each DOF, and the DOF at each position.
+    position: Vec<usize>,
+    dof_at: Vec<usize>,
+}
+
+/// The rows a sparse forward solve reaches: whole supernodes' column
+/// ranges `(start, len)` in the factor's order, ascending.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Reach {
+    pub ranges: Vec<(usize, usize)>,
+    pub rows: usize,
+}
+
+impl Reach {
+    /// `Σ y_i z_i` for `y` stored over the ranges, `z` a full vector.
+    pub fn dot(&self, y: &[f64], z: &[f64]) -> f64 {
+        let mut sum = 0.0;
+        let mut at = 0;
+        for &(start, len) in &self.ranges {
+            sum += dot(&y[at..at + len], &z[start..start + len]);
+            at += len;
+        }
+        sum
+    }
+
+    /// `z −= a y` for `y` stored over the ranges.
+    pub fn sub_scaled(&self, a: f64, y: &[f64], z: &mut [f64]) {
+        let mut at = 0;
+        for &(start, len) in &self.ranges {
+            for (zi, yi) in z[start..start + len].iter_mut().zip(&y[at..at + len]) {
+                *zi -= a * yi;
+            }
+            at += len;
+        }
+    }
+
+    /// `z[rows] = y` (`set`) or `z[rows] = 0`.
+    pub fn scatter(&self, y: Option<&[f64]>, z: &mut [f64]) {
+        let mut at = 0;
+        for &(start, len) in &self.ranges {
+            match y {
+                Some(y) => z[start..start + len].copy_from_slice(&y[at..at + len]),
+                None => z[start..start + len].fill(0.0),
+            }
+            at += len;
+        }
+    }
+}
+
+/// Dot product in four lanes (a plain fold does not vectorise).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+fn supernodal(symbolic: &SymbolicCholesky<usize>) -> &SymbolicSupernodalCholesky<usize> {
+    match symbolic.raw() {
+        SymbolicCholeskyRaw::Supernodal(s) => s,
+        SymbolicCholeskyRaw::Simplicial(_) => unreachable!("analysed as supernodal"),
+    }
+}
+
+impl Tree {
+    fn new(symbolic: &SymbolicCholesky<usize>) -> Self {
+        let s = supernodal(symbolic);
+        let n = s.nrows();
+        let ns = s.n_supernodes();
+        let mut supernode_of = vec![0; n];
+        for k in 0..ns {
+            supernode_of[s.supernode_begin()[k]..s.supernode_end()[k]].fill(k);
+        }
+        // A supernode's first off-diagonal row lies in its parent.
+        let parent = (0..ns)
+            .map(|k| {
+                s.supernode(k)
+                    .pattern()
+                    .first()
+                    .map_or(usize::MAX, |&r| supernode_of[r])
+            })
+            .collect();
+        let (dof_at, position) = match symbolic.perm() {
+            Some(p) => (p.arrays().0.to_vec(), p.arrays().1.to_vec()),
+            None => ((0..n).collect(), (0..n).collect()),
+        };
+        Self {
+            supernode_of,
+            parent,
+            position,
+            dof_at,
+        }
+    }
 }
 
 impl std::fmt::Debug for Factor {
@@ -54,7 +184,10 @@ impl Clone for Factor {
         Self {
             symbolic: self.symbolic.clone(),
             values: self.values.clone(),
+            tree: self.tree.clone(),
             scratch: scratch_for(&self.symbolic).expect("allocated once already"),
+            permuted: self.permuted.clone(),
+            sparse_work: self.sparse_work.clone(),
             ready: self.ready,
             ndof: self.ndof,
         }
@@ -70,14 +203,20 @@ impl Factor {
             sym,
             Side::Lower,
             SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+                ..Default::default()
+            },
         )
         .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
         let scratch = scratch_for(&symbolic)?;
         Ok(Self {
             values: vec![0.0; symbolic.len_val()],
+            tree: Arc::new(Tree::new(&symbolic)),
             symbolic: Arc::new(symbolic),
             scratch,
+            permuted: vec![0.0; ndof],
+            sparse_work: Vec::new(),
             ready: false,
             ndof,
         })
@@ -117,28 +256,119 @@ impl Factor {
         Ok(())
     }
 
-    /// `rhs := K0⁻¹ rhs` for `k` column-major right-hand sides at once
-    /// (faster per column than one at a time; scratch allocated per call).
-    pub fn solve_columns(&mut self, rhs: &mut [f64], k: usize) {
+    /// `rhs := L⁻ᵀ (between(L⁻¹ rhs))` with the permutations around it:
+    /// `K0⁻¹ rhs` when `between` does nothing. `between` gets the vector
+    /// in the factor's order.
+    pub fn solve_with(&mut self, rhs: &mut [f64], between: impl FnOnce(&mut [f64])) {
+        let mut x = std::mem::take(&mut self.permuted);
+        for (xi, &d) in x.iter_mut().zip(&self.tree.dof_at) {
+            *xi = rhs[d];
+        }
+        let l = SupernodalLltRef::new(supernodal(&self.symbolic), &self.values);
         let n = self.ndof;
-        let req = self.symbolic.solve_in_place_scratch::<f64>(k, Par::Seq);
-        let mut scratch = MemBuffer::new(req);
-        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+        l.l_solve_with_conj(
             Conj::No,
-            MatMut::from_column_major_slice_mut(rhs, n, k),
-            Par::Seq,
-            MemStack::new(&mut scratch),
-        );
-    }
-
-    /// `rhs := K0⁻¹ rhs`.
-    pub fn solve_in_place(&mut self, rhs: &mut [f64]) {
-        let n = self.ndof;
-        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(rhs, n, 1),
+            MatMut::from_column_major_slice_mut(&mut x, n, 1),
             Par::Seq,
             MemStack::new(&mut self.scratch),
         );
+        between(&mut x);
+        l.l_transpose_solve_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(&mut x, n, 1),
+            Par::Seq,
+            MemStack::new(&mut self.scratch),
+        );
+        for (r, &p) in rhs.iter_mut().zip(&self.tree.position) {
+            *r = x[p];
+        }
+        self.permuted = x;
+    }
+
+    /// `rhs := K0⁻¹ rhs`.
+    #[cfg(test)]
+    pub fn solve_in_place(&mut self, rhs: &mut [f64]) {
+        self.solve_with(rhs, |_| {});
+    }
+
+    /// `Y = L⁻¹ P B` for the `k` columns of `B` that are nonzero only on
+    /// `dofs` (`b` column-major, `dofs.len() × k`): the rows it reaches and
+    /// `Y` on them (`reach.rows × k`, column-major). Only the ancestors of
+    /// the DOFs' supernodes are visited.
+    pub fn forward_sparse(&mut self, dofs: &[usize], b: &[f64], k: usize) -> (Reach, Vec<f64>) {
+        let n = self.ndof;
+        let tree = &self.tree;
+        let sym = supernodal(&self.symbolic);
+        let mut nodes: Vec<usize> = Vec::new();
+        for &d in dofs {
+            let mut s = tree.supernode_of[tree.position[d]];
+            while s != usize::MAX && !nodes.contains(&s) {
+                nodes.push(s);
+                s = tree.parent[s];
+            }
+        }
+        nodes.sort_unstable();
+        let mut ws = std::mem::take(&mut self.sparse_work);
+        if ws.len() < n * k {
+            ws.resize(n * k, 0.0);
+        }
+        for j in 0..k {
+            for (a, &d) in dofs.iter().enumerate() {
+                ws[j * n + tree.position[d]] += b[j * dofs.len() + a];
+            }
+        }
+        let l = SupernodalLltRef::new(sym, &self.values);
+        let mut tmp = Vec::new();
+        for &s in &nodes {
+            let node = l.supernode(s);
+            let size = node.val().ncols();
+            let (top, bot): (MatRef<f64>, MatRef<f64>) = node.val().split_at_row(size);
+            let mut x = MatMut::from_column_major_slice_mut(&mut ws[..n * k], n, k);
+            solve_lower_triangular_in_place(
+                top,
+                x.rb_mut().subrows_mut(node.start(), size),
+                Par::Seq,
+            );
+            let rows = node.pattern().len();
+            tmp.clear();
+            tmp.resize(rows * k, 0.0);
+            let t = MatMut::from_column_major_slice_mut(&mut tmp, rows, k);
+            matmul(
+                t,
+                Accum::Replace,
+                bot,
+                x.rb().subrows(node.start(), size),
+                1.0,
+                Par::Seq,
+            );
+            for j in 0..k {
+                for (idx, &i) in node.pattern().iter().enumerate() {
+                    ws[j * n + i] -= tmp[j * rows + idx];
+                }
+            }
+        }
+        let mut reach = Reach::default();
+        for &s in &nodes {
+            let (start, end) = (sym.supernode_begin()[s], sym.supernode_end()[s]);
+            match reach.ranges.last_mut() {
+                Some((st, len)) if *st + *len == start => *len += end - start,
+                _ => reach.ranges.push((start, end - start)),
+            }
+            reach.rows += end - start;
+        }
+        let mut y = vec![0.0; reach.rows * k];
+        for j in 0..k {
+            let col = &mut ws[j * n..(j + 1) * n];
+            let mut at = 0;
+            for &(start, len) in &reach.ranges {
+                y[j * reach.rows + at..j * reach.rows + at + len]
+                    .copy_from_slice(&col[start..start + len]);
+                at += len;
+            }
+            // Every row the solve touched is in the reach.
+            reach.scatter(None, col);
+        }
+        self.sparse_work = ws;
+        (reach, y)
     }
 }

@@ -8,12 +8,16 @@
 //! When a pair's stiffness-state code changes, the difference of its
 //! channels from the ones `K0` (or an earlier update) holds becomes new
 //! columns, `K = K0 + G Λ Gᵀ`, and the preconditioner applies
-//! `K⁻¹ = K0⁻¹ − W C⁻¹ Wᵀ` with `W = K0⁻¹ G`, `C = Λ⁻¹ + Gᵀ W`, exact for
-//! every code change. Only a slipping contact's tangent *values* (which
+//! `K⁻¹ = Pᵀ L⁻ᵀ (I − Y C⁻¹ Yᵀ) L⁻¹ P` with `K0 = Pᵀ L Lᵀ P`,
+//! `Y = L⁻¹ P G`, `C = Λ⁻¹ + Yᵀ Y` (Woodbury split between the factor's
+//! halves), exact for every code change. A column of `Y` is one sparse
+//! forward solve ([`Factor::forward_sparse`]) and is stored on its reach
+//! only; `K0⁻¹ G` itself is never formed. Only a slipping contact's tangent *values* (which
 //! move every Newton step with friction) stay at the ones last represented;
 //! PCG on the true operator absorbs that drift, as it did before.
 //! Past a column cap the caller refactorises (`K0 := K`).
 
+use super::factor::{Factor, Reach};
 use super::*;
 
 /// One rank-one channel `λ g gᵀ` of a pair.
@@ -23,18 +27,20 @@ struct Channel {
     g: [f64; 12],
 }
 
-/// The columns `G`, `Λ`, `W = K0⁻¹ G` and the LU factors of `C`.
+/// The columns `G`, `Λ`, `Y = L⁻¹ P G` and the LU factors of `C`.
 #[derive(Debug, Clone, Default)]
 pub(super) struct LowRank {
-    /// DOF offsets (6p, 6q) of each column's pair.
-    base: Vec<(usize, usize)>,
-    g: Vec<[f64; 12]>,
     lambda: Vec<f64>,
-    /// `ndof × m`, column-major.
-    w: Vec<f64>,
-    /// `C` (row-major `m × m`) and its LU factors with the row pivots.
-    c: Vec<f64>,
+    /// The rows each batch of columns (one pair's) reaches.
+    reaches: Vec<Reach>,
+    /// Per column: its batch's reach and the offset of its values in `y`.
+    col_reach: Vec<usize>,
+    col_at: Vec<usize>,
+    y: Vec<f64>,
+    /// The LU factors of `C` (row-major `m × m`) with the row pivots,
+    /// and `C`'s largest entry.
     lu: Vec<f64>,
+    c_max: f64,
     pivots: Vec<usize>,
     /// Per pair slot `d·n + p`: the code and slip tangent `(c, t̂)` that
     /// `K0` plus the columns hold.
@@ -47,63 +53,88 @@ impl LowRank {
         self.lambda.len()
     }
 
-    /// After `o := K0⁻¹ r` (held DOFs zeroed): `o −= W C⁻¹ Gᵀ o`.
-    pub fn apply(&self, o: &mut [f64], t: &mut Vec<f64>) {
+    fn column(&self, j: usize) -> (&Reach, &[f64]) {
+        let reach = &self.reaches[self.col_reach[j]];
+        (reach, &self.y[self.col_at[j]..self.col_at[j] + reach.rows])
+    }
+
+    /// `o := K⁻¹ o` (K0 and the columns), `t` scratch.
+    pub fn solve(&self, factor: &mut Factor, o: &mut [f64], t: &mut Vec<f64>) {
+        factor.solve_with(o, |z| self.correct(z, t));
+    }
+
+    /// Between the halves: `z −= Y C⁻¹ Yᵀ z`.
+    fn correct(&self, z: &mut [f64], t: &mut Vec<f64>) {
         let m = self.columns();
         if m == 0 {
             return;
         }
         t.clear();
-        t.extend((0..m).map(|i| gather(&self.g[i], self.base[i], o)));
+        t.extend((0..m).map(|i| {
+            let (reach, y) = self.column(i);
+            reach.dot(y, z)
+        }));
         lu_solve(&self.lu, &self.pivots, m, t);
-        let ndof = o.len();
         for (j, s) in t.iter().enumerate() {
             if *s != 0.0 {
-                let col = &self.w[j * ndof..(j + 1) * ndof];
-                for (v, wv) in o.iter_mut().zip(col) {
-                    *v -= s * wv;
-                }
+                let (reach, y) = self.column(j);
+                reach.sub_scaled(*s, y, z);
             }
         }
     }
 }
 
-/// `gᵀ x` over a pair's 12 DOFs.
-fn gather(g: &[f64; 12], (bp, bq): (usize, usize), x: &[f64]) -> f64 {
-    (0..6)
-        .map(|a| g[a] * x[bp + a] + g[6 + a] * x[bq + a])
-        .sum()
-}
-
-/// In-place LU with partial pivoting of the row-major `m × m` matrix `a`;
-/// false if it is singular to working precision.
-fn lu_factor(a: &mut [f64], pivots: &mut Vec<usize>, m: usize) -> bool {
-    pivots.clear();
-    let scale = a.iter().fold(0.0f64, |s, v| s.max(v.abs()));
-    for k in 0..m {
-        let (mut best, mut piv) = (0.0, k);
-        for i in k..m {
-            let v = a[i * m + k].abs();
-            if v > best {
-                best = v;
-                piv = i;
+/// Extend the LU factors (partial pivoting, row-major) of the leading
+/// `m0 × m0` block of the row-major `m × m` matrix `a` to all of it: `a`
+/// holds the factors in that block and the bordering rows and columns as
+/// they are; `pivots` the leading block's row swaps. Costs `O(m² (m − m0))`
+/// instead of a refactorisation's `O(m³)`; pivots are searched among the
+/// new rows only (block LU: the leading block's pivots stay). False if the
+/// matrix is singular to working precision relative to `scale` (the
+/// largest entry of the matrix).
+fn lu_extend(a: &mut [f64], pivots: &mut Vec<usize>, m0: usize, m: usize, scale: f64) -> bool {
+    pivots.truncate(m0);
+    // The leading block's row swaps, on the new columns of its rows.
+    for (k, &p) in pivots.iter().enumerate() {
+        if p != k {
+            for j in m0..m {
+                a.swap(k * m + j, p * m + j);
             }
         }
-        if !(best > 1e-300 && best > f64::EPSILON * 1e-4 * scale) {
-            return false;
-        }
-        pivots.push(piv);
-        if piv != k {
-            for j in 0..m {
-                a.swap(k * m + j, piv * m + j);
+    }
+    for k in 0..m {
+        if k >= m0 {
+            let (mut best, mut piv) = (0.0, k);
+            for i in k..m {
+                let v = a[i * m + k].abs();
+                if v > best {
+                    best = v;
+                    piv = i;
+                }
+            }
+            if !(best > 1e-300 && best > f64::EPSILON * 1e-4 * scale) {
+                return false;
+            }
+            pivots.push(piv);
+            if piv != k {
+                for j in 0..m {
+                    a.swap(k * m + j, piv * m + j);
+                }
             }
         }
         let inv = 1.0 / a[k * m + k];
+        // Rows of the leading block: only their new columns are not yet
+        // eliminated; new rows: everything right of column k.
         for i in k + 1..m {
-            let f = a[i * m + k] * inv;
-            a[i * m + k] = f;
+            let (f, from) = if i < m0 {
+                (a[i * m + k], m0)
+            } else {
+                let f = a[i * m + k] * inv;
+                a[i * m + k] = f;
+                (f, k + 1)
+            };
             if f != 0.0 {
-                for j in k + 1..m {
+                for j in from..m {
                     a[i * m + j] -= f * a[k * m + j];
                 }
             }
@@ -182,11 +213,12 @@ impl Solver {
         let n = self.n;
         let slips: Vec<(f64, V3)> = (0..3 * n).map(|i| self.slip_of(i / n, i % n)).collect();
         let lr = &mut self.low_rank;
-        lr.base.clear();
-        lr.g.clear();
         lr.lambda.clear();
-        lr.w.clear();
-        lr.c.clear();
+        lr.reaches.clear();
+        lr.col_reach.clear();
+        lr.col_at.clear();
+        lr.y.clear();
+        lr.c_max = 0.0;
         lr.lu.clear();
         lr.pivots.clear();
         lr.rep_code.clone_from(&self.codes);
@@ -250,75 +282,74 @@ impl Solver {
         true
     }
 
-    /// Append the channels `new` as columns: solve their `W` columns
-    /// together and border `C`. False past the column cap or if `C` is
-    /// singular (the caller refactorises).
+    /// Append the channels `new` as columns: one sparse forward solve per
+    /// pair's batch, and border `C`. False past the column cap or if `C`
+    /// is singular (the caller refactorises).
     fn add_columns(&mut self, new: &[((usize, usize), Channel)]) -> bool {
-        let n = self.n;
         let m0 = self.low_rank.columns();
         let k = new.len();
         if m0 + k > self.low_rank_cap {
             return false;
         }
-        let ndof = 6 * n;
-        // W's new columns: K0⁻¹ g, one multi-column triangular solve.
-        let mut block = vec![0.0; ndof * k];
-        for (j, (b, ch)) in new.iter().enumerate() {
-            let col = &mut block[j * ndof..(j + 1) * ndof];
-            for a in 0..6 {
-                col[b.0 + a] += ch.g[a];
-                col[b.1 + a] += ch.g[6 + a];
-            }
-        }
         let Some(factor) = self.factor.as_mut() else {
             return false;
         };
         let t = std::time::Instant::now();
-        factor.solve_columns(&mut block, k);
+        let lr = &mut self.low_rank;
+        for batch in new.chunk_by(|a, b| a.0 == b.0) {
+            let (bp, bq) = batch[0].0;
+            let dofs: Vec<usize> = (bp..bp + 6).chain(bq..bq + 6).collect();
+            let b: Vec<f64> = batch.iter().flat_map(|(_, ch)| ch.g).collect();
+            let (reach, y) = factor.forward_sparse(&dofs, &b, batch.len());
+            for (c, (_, ch)) in batch.iter().enumerate() {
+                lr.col_reach.push(lr.reaches.len());
+                lr.col_at.push(lr.y.len() + c * reach.rows);
+                lr.lambda.push(ch.lambda);
+            }
+            lr.y.extend_from_slice(&y);
+            lr.reaches.push(reach);
+        }
         self.counters.solve_time_s += t.elapsed().as_secs_f64();
         self.counters.solves += k as u64;
         self.counters.low_rank_columns += k as u64;
-        for (dof, v) in block.iter_mut().enumerate() {
-            if self.held(dof % ndof) {
-                *v = 0.0;
-            }
-        }
-        let lr = &mut self.low_rank;
-        for (b, ch) in new {
-            lr.base.push(*b);
-            lr.g.push(ch.g);
-            lr.lambda.push(ch.lambda);
-        }
-        lr.w.extend_from_slice(&block);
-        // C grows by bordering: C_ij = g_iᵀ W_j (symmetrised), + 1/λ_i on
-        // the diagonal.
+        // C grows by bordering: C_ij = y_iᵀ y_j, + 1/λ_i on the diagonal;
+        // its LU factors are extended, not recomputed.
         let m = m0 + k;
-        let mut c = vec![0.0; m * m];
+        let mut a = vec![0.0; m * m];
         for i in 0..m0 {
-            c[i * m..i * m + m0].copy_from_slice(&lr.c[i * m0..(i + 1) * m0]);
+            a[i * m..i * m + m0].copy_from_slice(&lr.lu[i * m0..(i + 1) * m0]);
         }
+        let mut dense = vec![0.0; factor_len(&lr.reaches)];
+        let mut c_max = lr.c_max;
         for j in m0..m {
-            let wj = &lr.w[j * ndof..(j + 1) * ndof];
-            for i in 0..m {
-                let v = gather(&lr.g[i], lr.base[i], wj);
-                if i < m0 {
-                    c[i * m + j] = v;
-                    c[j * m + i] = v;
-                } else if i <= j {
-                    let wi = &lr.w[i * ndof..(i + 1) * ndof];
-                    let u = 0.5 * (v + gather(&lr.g[j], lr.base[j], wi));
-                    c[i * m + j] = u;
-                    c[j * m + i] = u;
+            let (rj, yj) = lr.column(j);
+            rj.scatter(Some(yj), &mut dense);
+            for i in 0..=j {
+                let (ri, yi) = lr.column(i);
+                let mut v = ri.dot(yi, &dense);
+                if i == j {
+                    v += 1.0 / lr.lambda[j];
                 }
+                c_max = c_max.max(v.abs());
+                a[i * m + j] = v;
+                a[j * m + i] = v;
             }
+            rj.scatter(None, &mut dense);
         }
-        for j in m0..m {
-            c[j * m + j] += 1.0 / lr.lambda[j];
-        }
-        lr.lu.clone_from(&c);
-        lr.c = c;
-        lu_factor(&mut lr.lu, &mut lr.pivots, m)
+        lr.c_max = c_max;
+        let ok = lu_extend(&mut a, &mut lr.pivots, m0, m, c_max);
+        lr.lu = a;
+        ok
     }
+}
+
+/// Length of a vector that holds every reach's rows.
+fn factor_len(reaches: &[Reach]) -> usize {
+    reaches
+        .iter()
+        .filter_map(|r| r.ranges.last().map(|(s, l)| s + l))
+        .max()
+        .unwrap_or(0)
 }
 
 #[cfg(test)]
@@ -339,19 +370,44 @@ mod tests {
         let b: Vec<f64> = (0..m)
             .map(|i| (0..m).map(|j| a[i * m + j] * x[j]).sum())
             .collect();
+        let scale = a.iter().fold(0.0f64, |s, v| s.max(v.abs()));
         let (mut lu, mut piv) = (a.clone(), Vec::new());
-        assert!(lu_factor(&mut lu, &mut piv, m));
+        assert!(lu_extend(&mut lu, &mut piv, 0, m, scale));
         let mut y = b.clone();
         lu_solve(&lu, &piv, m, &mut y);
         for (yi, xi) in y.iter().zip(&x) {
             assert!((yi - xi).abs() < 1e-10, "{yi} vs {xi}");
+        }
+        // Grown by bordering in steps of 7, 1 and the rest: the same solution.
+        let mut grown = Vec::new();
+        piv.clear();
+        let mut m0 = 0;
+        for step in [7, 1, m - 8] {
+            let m1 = m0 + step;
+            let mut next = vec![0.0; m1 * m1];
+            for i in 0..m1 {
+                for j in 0..m1 {
+                    next[i * m1 + j] = if i < m0 && j < m0 {
+                        grown[i * m0 + j]
+                    } else {
+                        a[i * m + j]
+                    };
+                }
+            }
+            assert!(lu_extend(&mut next, &mut piv, m0, m1, scale));
+            (grown, m0) = (next, m1);
+        }
+        let mut y = b.clone();
+        lu_solve(&grown, &piv, m, &mut y);
+        for (yi, xi) in y.iter().zip(&x) {
+            assert!((yi - xi).abs() < 1e-10, "bordered: {yi} vs {xi}");
         }
         // Two equal rows: singular.
         let mut s = a;
         for j in 0..m {
             s[m + j] = s[j];
         }
-        assert!(!lu_factor(&mut s, &mut piv, m));
+        assert!(!lu_extend(&mut s, &mut piv, 0, m, scale));
     }
 
     #[test]
@@ -401,14 +457,13 @@ mod tests {
         let mut kx = vec![0.0; ndof];
         s.apply_k(&x, &mut kx);
         let mut z = kx.clone();
-        s.factor.as_mut().unwrap().solve_in_place(&mut z);
+        s.low_rank
+            .solve(s.factor.as_mut().unwrap(), &mut z, &mut Vec::new());
         for (i, v) in z.iter_mut().enumerate() {
             if s.held(i) {
                 *v = 0.0;
             }
         }
-        let mut t = Vec::new();
-        s.low_rank.apply(&mut z, &mut t);
         // Without the columns it is not the inverse (the check can fail).
         let mut z0 = kx.clone();
         s.factor.as_mut().unwrap().solve_in_place(&mut z0);
@@ -429,5 +484,52 @@ mod tests {
         let (err, err0) = (rel(&z), rel(&z0));
         assert!(err < 1e-10, "‖K P r − r‖ = {err:e} ‖r‖");
         assert!(err0 > 1e-5, "K0⁻¹ alone is already the inverse: {err0:e}");
+    }
+
+    #[test]
+    fn sparse_forward_solve_is_the_dense_forward_solve_on_its_reach() {
+        // Law: y = L⁻¹ P b for b on one pair's 12 DOFs is nonzero only on
+        // the ancestors of the pair's supernodes (elimination-tree reach),
+        // and there equals the dense forward half of K0⁻¹ b.
+        let r = 250e-9;
+        let m = MaterialSource::parse(
+            "test",
+            "test",
+            include_str!("../../../materials/stiff-alumina.toml"),
+        )
+        .unwrap()
+        .resolve(r, 1e-8)
+        .unwrap();
+        let dem = Dem::new(Lattice::new([5, 5, 10], r).unwrap(), m, 1).unwrap();
+        let mut s = Solver::new(&dem, &StaticSettings::default()).unwrap();
+        s.prepare(&dem).unwrap();
+        let ndof = 6 * s.n;
+        let factor = s.factor.as_mut().unwrap();
+        for (p, q) in [(0, 1), (62, 67), (248, 249)] {
+            let dofs: Vec<usize> = (6 * p..6 * p + 6).chain(6 * q..6 * q + 6).collect();
+            let k = 2;
+            let b: Vec<f64> = (0..12 * k).map(|i| (i as f64 * 0.7).sin()).collect();
+            let (reach, y) = factor.forward_sparse(&dofs, &b, k);
+            assert!(reach.rows < ndof / 2, "reach {} of {ndof}", reach.rows);
+            for j in 0..k {
+                let mut v = vec![0.0; ndof];
+                for (a, &d) in dofs.iter().enumerate() {
+                    v[d] = b[j * 12 + a];
+                }
+                let mut dense = Vec::new();
+                factor.solve_with(&mut v, |z| dense = z.to_vec());
+                let yj = &y[j * reach.rows..(j + 1) * reach.rows];
+                let mut on_reach = vec![0.0; ndof];
+                reach.scatter(Some(yj), &mut on_reach);
+                let scale = dense.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                for (i, (a, d)) in on_reach.iter().zip(&dense).enumerate() {
+                    assert!((a - d).abs() <= 1e-12 * scale, "row {i}: {a} vs {d}");
+                }
+                // Outside the reach the dense half is exactly zero.
+                let mut outside = dense.clone();
+                reach.scatter(None, &mut outside);
+                assert!(outside.iter().all(|v| *v == 0.0));
+            }
+        }
     }
 }
