@@ -161,7 +161,7 @@ impl Solver {
     /// The six channels of pair `(d, p)` in stiffness state `code` with
     /// slip tangent `(c, t̂)`; held DOFs carry zeros (as in
     /// [`Self::assemble`], whose matrix they sum to).
-    fn channels(&self, d: usize, p: usize, code: u8, (c, t): (f64, V3)) -> [Channel; 6] {
+    fn channels(&self, d: usize, p: usize, code: u8, slip: (f64, V3)) -> [Channel; 6] {
         let (a, b, twist, bend) = self.coefficients(code);
         let e = AXES[d];
         let (e1, e2) = (AXES[(d + 1) % 3], AXES[(d + 2) % 3]);
@@ -179,19 +179,14 @@ impl Solver {
             }
             Channel { lambda, g }
         };
-        let (s1, s2) = if code & CODE_SLIP != 0 {
-            // Slip tangent c (I − t̂t̂ᵀ) + regularisation along t̂ in place of K_s.
-            let base = b - self.ks;
-            if t == [0.0; 3] {
-                (along(bm, e1, base + c), along(bm, e2, base + c))
-            } else {
-                (
-                    along(bm, t, base + SLIP_REGULARISATION * self.ks),
-                    along(bm, cross(e, t), base + c),
-                )
-            }
+        let st = self.shear_tangent(code, b, slip);
+        let (s1, s2) = if st.dir == [0.0; 3] {
+            (along(bm, e1, st.across), along(bm, e2, st.across))
         } else {
-            (along(bm, e1, b), along(bm, e2, b))
+            (
+                along(bm, st.dir, st.along),
+                along(bm, cross(e, st.dir), st.across),
+            )
         };
         let r2 = self.radius * self.radius;
         [
@@ -204,7 +199,7 @@ impl Solver {
         ]
     }
 
-    fn slip_of(&self, d: usize, p: usize) -> (f64, V3) {
+    pub(super) fn slip_of(&self, d: usize, p: usize) -> (f64, V3) {
         (self.pairs[d].slip_c[p], self.pairs[d].slip_dir[p])
     }
 
@@ -357,6 +352,22 @@ mod tests {
     use super::*;
     use crate::material::MaterialSource;
 
+    /// A Table 1 (stiff-alumina) lattice with one material override.
+    fn table1_dem(dims: [usize; 3], set: Option<&str>) -> Dem {
+        let r = 250e-9;
+        let mut src = MaterialSource::parse(
+            "test",
+            "test",
+            include_str!("../../../materials/stiff-alumina.toml"),
+        )
+        .unwrap();
+        if let Some(kv) = set {
+            src.set(kv).unwrap();
+        }
+        let m = src.resolve(r, 1e-8).unwrap();
+        Dem::new(Lattice::new(dims, r).unwrap(), m, 1).unwrap()
+    }
+
     #[test]
     fn lu_solves_an_indefinite_system_and_refuses_a_singular_one() {
         // C = Λ⁻¹ + Gᵀ W is symmetric but indefinite (a broken bond has
@@ -415,16 +426,7 @@ mod tests {
         // Law (Woodbury identity): K0⁻¹ plus the columns of the code
         // changes since K0 was factorised is K⁻¹ of the current codes —
         // after bonds break and bonded contacts open, z = P(K x) returns x.
-        let r = 250e-9;
-        let mut src = MaterialSource::parse(
-            "test",
-            "test",
-            include_str!("../../../materials/stiff-alumina.toml"),
-        )
-        .unwrap();
-        src.set("contact.friction=0").unwrap();
-        let m = src.resolve(r, 1e-8).unwrap();
-        let mut dem = Dem::new(Lattice::new([3, 3, 4], r).unwrap(), m, 1).unwrap();
+        let mut dem = table1_dem([3, 3, 4], Some("contact.friction=0"));
         let mut s = Solver::new(&dem, &StaticSettings::default()).unwrap();
         for p in 0..s.n {
             s.held_t[p] = !s.rotation;
@@ -491,16 +493,7 @@ mod tests {
         // Law: y = L⁻¹ P b for b on one pair's 12 DOFs is nonzero only on
         // the ancestors of the pair's supernodes (elimination-tree reach),
         // and there equals the dense forward half of K0⁻¹ b.
-        let r = 250e-9;
-        let m = MaterialSource::parse(
-            "test",
-            "test",
-            include_str!("../../../materials/stiff-alumina.toml"),
-        )
-        .unwrap()
-        .resolve(r, 1e-8)
-        .unwrap();
-        let dem = Dem::new(Lattice::new([5, 5, 10], r).unwrap(), m, 1).unwrap();
+        let dem = table1_dem([5, 5, 10], None);
         let mut s = Solver::new(&dem, &StaticSettings::default()).unwrap();
         s.prepare(&dem).unwrap();
         let ndof = 6 * s.n;
@@ -530,6 +523,87 @@ mod tests {
                 reach.scatter(None, &mut outside);
                 assert!(outside.iter().all(|v| *v == 0.0));
             }
+        }
+    }
+
+    #[test]
+    fn assembled_applied_and_channel_stiffness_are_one_operator_with_slip() {
+        // Law: the shear tangent (sticking K_s, slipping c (I − t̂t̂ᵀ) plus
+        // the regularisation along t̂, t̂ undefined) is one definition, so
+        // the assembled K, the matrix-free K x and the sum of the pairs'
+        // rank-one channels λ g gᵀ x are the same operator.
+        let mut dem = table1_dem([3, 3, 4], None);
+        let mut s = Solver::new(&dem, &StaticSettings::default()).unwrap();
+        assert!(s.mu > 0.0);
+        dem.bonds.dirs[1].intact[4] = false;
+        s.pairs[2].closed[3] = false;
+        // Slipping contacts: two with a direction, one without.
+        let ks = s.ks;
+        for (d, p, c, t) in [
+            (0, 4, 0.3 * ks, [0.0, 0.6, 0.8]),
+            (2, 10, 0.7 * ks, [1.0, 0.0, 0.0]),
+            (1, 13, 0.5 * ks, [0.0; 3]),
+        ] {
+            assert!(s.slot_exists(d, p));
+            s.pairs[d].slip[p] = true;
+            s.pairs[d].slip_c[p] = c;
+            s.pairs[d].slip_dir[p] = t;
+        }
+        s.prepare(&dem).unwrap();
+        assert_eq!(s.codes.iter().filter(|c| **c & CODE_SLIP != 0).count(), 3);
+        let ndof = 6 * s.n;
+        let x: Vec<f64> = (0..ndof)
+            .map(|i| ((i * 37 % 101) as f64 - 50.0) * 1e-12)
+            .collect();
+        // Assembled (lower CSC, symmetric).
+        s.assemble(&dem);
+        let mut k_asm = vec![0.0; ndof];
+        for col in 0..ndof {
+            for at in s.col_ptr[col]..s.col_ptr[col + 1] {
+                let (row, v) = (s.row_idx[at], s.values[at]);
+                k_asm[row] += v * x[col];
+                if row != col {
+                    k_asm[col] += v * x[row];
+                }
+            }
+        }
+        let mut k_app = vec![0.0; ndof];
+        s.apply_k(&x, &mut k_app);
+        // Channels plus the grounding.
+        let mut k_ch: Vec<f64> = x.iter().map(|v| s.grounding * s.ground_k * v).collect();
+        let strides = s.lattice_strides();
+        for d in 0..3 {
+            for p in 0..s.n {
+                if !s.slot_exists(d, p) {
+                    continue;
+                }
+                let q = p + strides[d];
+                let code = s.codes[d * s.n + p];
+                for ch in s.channels(d, p, code, s.slip_of(d, p)) {
+                    let gx: f64 = (0..6)
+                        .map(|a| ch.g[a] * x[6 * p + a] + ch.g[6 + a] * x[6 * q + a])
+                        .sum();
+                    for a in 0..6 {
+                        k_ch[6 * p + a] += ch.lambda * ch.g[a] * gx;
+                        k_ch[6 * q + a] += ch.lambda * ch.g[6 + a] * gx;
+                    }
+                }
+            }
+        }
+        let scale = k_asm.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for i in 0..ndof {
+            assert!(
+                (k_asm[i] - k_app[i]).abs() <= 1e-12 * scale,
+                "DOF {i}: assembled {} vs applied {}",
+                k_asm[i],
+                k_app[i]
+            );
+            assert!(
+                (k_asm[i] - k_ch[i]).abs() <= 1e-12 * scale,
+                "DOF {i}: assembled {} vs channels {}",
+                k_asm[i],
+                k_ch[i]
+            );
         }
     }
 }

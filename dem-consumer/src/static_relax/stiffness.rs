@@ -73,18 +73,18 @@ impl Solver {
                     continue;
                 }
                 let code = self.code(d, p, dem.bonds.dirs[d].intact[p]);
-                let (a, mut b, twist, bend) = self.coefficients(code);
-                // A slipping contact's tangent: c (I − t̂ t̂ᵀ) instead of K_s.
-                let slip = (code & CODE_SLIP != 0).then(|| {
-                    let c = self.pairs[d].slip_c[p];
-                    b += c - self.ks;
-                    let t = self.pairs[d].slip_dir[p];
+                let (a, b, twist, bend) = self.coefficients(code);
+                let st = self.shear_tangent(code, b, self.slip_of(d, p));
+                let b = st.across;
+                // Along t̂ the tangent differs from `across` by this.
+                let extra = (st.along != st.across).then(|| {
                     let bm = &self.shear_kin[d];
-                    let g: [f64; 12] =
-                        std::array::from_fn(|col| (0..3).map(|x| t[x] * bm[x][col]).sum::<f64>());
-                    (c, g)
+                    let g: [f64; 12] = std::array::from_fn(|col| {
+                        (0..3).map(|x| st.dir[x] * bm[x][col]).sum::<f64>()
+                    });
+                    (st.along - st.across, g)
                 });
-                if a == 0.0 && b == 0.0 && twist == 0.0 && bend == 0.0 {
+                if a == 0.0 && b == 0.0 && twist == 0.0 && bend == 0.0 && extra.is_none() {
                     continue;
                 }
                 let q = p + strides[d];
@@ -102,8 +102,8 @@ impl Solver {
                             + b * bs[1][r][c]
                             + twist / r2 * bs[2][r][c]
                             + bend / r2 * bs[3][r][c];
-                        if let Some((cs, g)) = &slip {
-                            v += (SLIP_REGULARISATION * self.ks - cs) * g[r] * g[c];
+                        if let Some((lambda, g)) = &extra {
+                            v += lambda * g[r] * g[c];
                         }
                         if v != 0.0 {
                             let at = self.pos(gr, gc, k);
@@ -162,6 +162,33 @@ impl Solver {
         (a, b, twist, bend)
     }
 
+    /// The shear tangent of a pair in state `code` whose shear coefficient
+    /// is `b` ([`Self::coefficients`]): `b` in every tangent direction,
+    /// except that a slipping contact's `K_s` is replaced by its slip
+    /// tangent `c (I − t̂ t̂ᵀ)` plus the regularisation along t̂
+    /// (`slip` = `(c, t̂)`; t̂ = 0 while the slip direction is undefined).
+    /// The one definition [`Self::assemble`], [`Self::apply_k`] and the
+    /// low-rank channels use.
+    pub(super) fn shear_tangent(&self, code: u8, b: f64, (c, t): (f64, V3)) -> ShearTangent {
+        if code & CODE_SLIP == 0 {
+            return ShearTangent {
+                across: b,
+                along: b,
+                dir: [0.0; 3],
+            };
+        }
+        let base = b - self.ks;
+        ShearTangent {
+            across: base + c,
+            along: if t == [0.0; 3] {
+                base + c
+            } else {
+                base + SLIP_REGULARISATION * self.ks
+            },
+            dir: t,
+        }
+    }
+
     /// `out = K x` for the current stiffness state (the linear part of
     /// [`Self::net_forces`]: `K x = −Σ pair forces(x)` with offsets, slip
     /// loads and external forces left out), in `q` units; held DOFs 0.
@@ -186,16 +213,7 @@ impl Solver {
                 let delta = add(sub(uq, up), cross(e, add(rp, rq)));
                 let mut ds = delta;
                 ds[d] = 0.0;
-                let mut shear = scale(ds, -b);
-                if code & CODE_SLIP != 0 {
-                    // Slip tangent: c (I − t̂ t̂ᵀ) in place of K_s.
-                    let pd = &self.pairs[d];
-                    let t = pd.slip_dir[p];
-                    let along = scale(t, dot(ds, t));
-                    shear = add(shear, scale(ds, self.ks));
-                    shear = sub(shear, scale(sub(ds, along), pd.slip_c[p]));
-                    shear = sub(shear, scale(along, SLIP_REGULARISATION * self.ks));
-                }
+                let shear = self.shear_tangent(code, b, self.slip_of(d, p)).force(ds);
                 let mut f = shear;
                 f[d] -= a * delta[d];
                 let phi = scale(sub(rq, rp), inv_r);
@@ -225,5 +243,23 @@ impl Solver {
                 *v += g * x[dof];
             }
         }
+    }
+}
+
+/// A pair's shear tangent stiffness \[N/m\]: `along` for shear along
+/// `dir` (a unit vector, or 0), `across` for shear across it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct ShearTangent {
+    pub across: f64,
+    pub along: f64,
+    pub dir: V3,
+}
+
+impl ShearTangent {
+    /// The shear force `−T ds` of a tangential displacement `ds`.
+    pub fn force(&self, ds: V3) -> V3 {
+        let t = self.dir;
+        let on = scale(t, dot(ds, t));
+        sub(scale(sub(ds, on), -self.across), scale(on, self.along))
     }
 }
