@@ -1,7 +1,7 @@
 //! Runs a case of Kharaghani, Metzger & Tsotsas (2011) end to end and
 //! prints our numbers beside the paper's:
 //!
-//! `cargo run --release -p tests --bin reproduce -- <fig6|table2|table3|fig14|all>`
+//! `cargo run --release -p tests --bin reproduce -- <fig6|table2|fig11-12|table3|fig14|all>`
 //!
 //! Recordings, outputs and PNG plots go to `out/reproduce/<case>/`.
 
@@ -24,16 +24,20 @@ fn main() -> ExitCode {
     match case.as_str() {
         "fig6" => fig6(),
         "table2" => table2(),
+        "fig11-12" => fig11_12(),
         "table3" => table3(),
         "fig14" => fig14(),
         "all" => {
             fig6();
             table2();
+            fig11_12();
             table3();
             fig14();
         }
         other => {
-            eprintln!("reproduce: unknown case {other:?}; one of fig6, table2, table3, fig14, all");
+            eprintln!(
+                "reproduce: unknown case {other:?}; one of fig6, table2, fig11-12, table3, fig14, all"
+            );
             return ExitCode::from(2);
         }
     }
@@ -215,6 +219,86 @@ fn table2() {
             "Cracks vs bond strength (Table 2)",
             Axis::new("bond strength [N/m²]"),
             Axis::new("cracks at the end of drying"),
+        ),
+        &series,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    println!("plot: {}", png.display());
+}
+
+/// The 5×5×10 aggregate's cracks for nonviscous (Fig. 11) and immobile
+/// (Fig. 12) drying, Table 1 material, with the paper's relaxation and
+/// with exact equilibrium per frame; cumulative cracks vs saturation.
+fn fig11_12() {
+    let dir = case_dir("fig11-12");
+    // Paper, Results text: 15 normal + 66 shear (Fig. 11), 12 + 42 (Fig. 12).
+    let cases = [
+        ("nonviscous", "fig7-nonviscous", [15u64, 66]),
+        ("immobile", "fig8-immobile", [12, 42]),
+    ];
+    let engines = [
+        ("dynamic, 500 steps (paper)", "dynamic"),
+        ("static (exact equilibrium)", "static"),
+    ];
+    println!(
+        "\nFig. 11 / 12: cracks of the stiff aggregate (5×5×10, Table 1 material), ours (paper)"
+    );
+    println!(
+        "{:<12}{:<30}{:>14}{:>14}{:>14}{:>14}",
+        "regime", "relaxation", "normal", "shear", "total", "unconverged"
+    );
+    let mut series = Vec::new();
+    for (regime, scene, paper) in cases {
+        let rec = dir.join(format!("{regime}.mcap"));
+        produce(&scene_path(scene), &[], &rec);
+        for (label, engine) in engines {
+            let (out, s) = consume(
+                &rec,
+                &[
+                    "--material".into(),
+                    material_path("stiff-alumina").display().to_string(),
+                    "--set".into(),
+                    format!("relaxation.engine=\"{engine}\""),
+                ],
+                &dir.join(format!("{regime}-{engine}")),
+            )
+            .remove(0);
+            let (n, sh) = (s.cracks_normal, s.cracks_shear);
+            let msgs = read_all(&out);
+            let unconverged = msgs
+                .iter()
+                .filter(|m| matches!(m, Message::Equilibrium(e) if !e.converged))
+                .count();
+            println!(
+                "{regime:<12}{label:<30}{:>8} ({:>3}){:>8} ({:>3}){:>8} ({:>3}){:>8} of {}",
+                n,
+                paper[0],
+                sh,
+                paper[1],
+                n + sh,
+                paper[0] + paper[1],
+                unconverged,
+                s.frames
+            );
+            let mut curve = vec![(1.0, 0.0)];
+            for (i, b) in bond_breaks(&msgs).iter().enumerate() {
+                curve.push((b.saturation, (i + 1) as f64));
+            }
+            curve.push((0.0, (n + sh) as f64));
+            series.push(Series::line(
+                format!("{regime}, {engine}"),
+                curve,
+                palette(series.len()),
+            ));
+        }
+    }
+    let png = dir.join("fig11-12.png");
+    draw_chart(
+        &png,
+        &Chart::new(
+            "Cracks during drying, 5×5×10 (Fig. 11 / 12)",
+            Axis::new("network saturation").range(1.0, 0.0),
+            Axis::new("cracks so far"),
         ),
         &series,
     )
