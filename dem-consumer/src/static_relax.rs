@@ -136,6 +136,10 @@ use crate::vec3::{V3, add, cross, dot, norm, scale, sub};
 /// `K`'s rigid-mode energy is ~10⁻¹⁵ k).
 pub const DEFAULT_GROUNDING: f64 = 1e-10;
 
+/// Displacement, in particle radii, past which a frame has run away
+/// ([`runaway`]).
+const RUNAWAY_RADII: f64 = 10.0;
+
 /// A frame is reported converged when the slip limits settled and the
 /// relative residual is below this.
 pub const RESIDUAL_TOLERANCE: f64 = 1e-9;
@@ -1132,6 +1136,36 @@ impl Solver {
     }
 }
 
+/// The lattice's contact kinematics are linearised about the reference
+/// packing. Elastic states under huge loads may stretch a bond past a
+/// radius while a break cascade runs (a bond at 10⁴× its strength is
+/// stretched ≈ 1 R), but a particle that moved [`RUNAWAY_RADII`] radii is
+/// in a different packing altogether: a Tresca solve gets there only by
+/// sliding along a mechanism whose frozen-limit energy falls without bound
+/// (a part of the aggregate loaded past what its bonds and friction can
+/// hold). The frame then has no quasi-static answer in this model, and
+/// iterating on it only slides further (a 4×4×4 lattice at 10³× the bond
+/// strength slid 35 m in 22 525 Tresca solves, 400 s, before this check).
+fn runaway(dem: &Dem, radius: f64) -> Option<String> {
+    let (p, u) = dem
+        .particles
+        .displacement_m
+        .iter()
+        .map(|&u| norm(u))
+        .enumerate()
+        .fold(
+            (0, 0.0),
+            |best, (p, u)| if u > best.1 { (p, u) } else { best },
+        );
+    (u > RUNAWAY_RADII * radius).then(|| {
+        format!(
+            "no quasi-static equilibrium: particle {p} slid {u:.3e} m, more than {RUNAWAY_RADII} \
+             radii of {radius:.3e} m (part of the aggregate is loaded past what its bonds and \
+             friction hold); the dynamic engine follows such runaway loads"
+        )
+    })
+}
+
 fn lattice_matches(s: &Solver, l: &Lattice) -> bool {
     s.dims == l.dims && s.radius == l.radius_m
 }
@@ -1227,6 +1261,13 @@ impl Relaxation for StaticRelaxation {
                 };
                 steps += 1;
                 s.counters.tresca_solves += 1;
+                if let Some(e) = runaway(dem, s.radius) {
+                    self.last_error = Some(e);
+                    let mut out = failed(dem);
+                    out.steps = steps;
+                    out.bonds_broken = broken;
+                    return out;
+                }
                 let change = s.update_limits(dem, tol);
                 if change <= tol {
                     if solved && tight {

@@ -18,6 +18,12 @@ fn alumina(overrides: &[&str]) -> dem_consumer::MaterialSource {
     m
 }
 
+/// Both relaxation engines: each mechanics hard case runs under each.
+const ENGINES: [&str; 2] = [
+    "relaxation.engine=\"dynamic\"",
+    "relaxation.engine=\"static\"",
+];
+
 struct Run {
     summary: RunSummary,
     reports: Vec<EquilibriumReport>,
@@ -77,18 +83,23 @@ fn load_and_release(lattice: [u32; 3], magnitude: f64) -> Vec<Message> {
 fn bond_to_contact_stiffness_ratio_of_a_million_stays_finite() {
     // Parallel-bond stiffness k̄A = 1e6 × the contact stiffness k/2, and the
     // inverse: the critical time step must follow the stiffest spring.
+    // The static engine factorises a stiffness with that spread.
     let a = std::f64::consts::PI * (0.5858f64 * 2.5e-7).powi(2);
-    for kbar in [1.5e4 * 1e6 / a, 1.5e4 * 1e-6 / a] {
+    for (kbar, engine) in [1.5e4 * 1e6 / a, 1.5e4 * 1e-6 / a]
+        .into_iter()
+        .flat_map(|k| ENGINES.map(|e| (k, e)))
+    {
         let m = alumina(&[
             &format!("bond.stiffness_n_m3={kbar:e}"),
             "bond.strength_pa=1e30",
+            engine,
         ]);
         let run = replay(&m, load_and_release([4, 4, 4], 1e-9));
         assert_finite(&run);
-        assert_eq!(run.breaks, 0, "unbreakable bonds must not break");
+        assert_eq!(run.breaks, 0, "{engine}: unbreakable bonds must not break");
         // Released to zero load the lattice returns toward rest: bounded.
         let last = run.reports.last().unwrap();
-        assert!(last.max_displacement_m < 2.5e-7, "{last:?}");
+        assert!(last.max_displacement_m < 2.5e-7, "{engine}: {last:?}");
     }
 }
 
@@ -99,6 +110,18 @@ fn near_zero_particle_mass_stays_finite() {
     let m = alumina(&["density_kg_m3=1e-9"]);
     let run = replay(&m, load_and_release([3, 3, 3], 1e-10));
     assert_finite(&run);
+    // Law: a static equilibrium does not depend on mass — the static
+    // engine gives the same reports at ρ = 1e-9 and at the material's ρ.
+    let statically = |density: &str| {
+        let m = alumina(&[density, ENGINES[1]]);
+        let run = replay(&m, load_and_release([3, 3, 3], 1e-10));
+        assert_finite(&run);
+        run.reports
+    };
+    assert_eq!(
+        statically("density_kg_m3=1e-9"),
+        statically("density_kg_m3=3230")
+    );
 }
 
 #[test]
@@ -120,15 +143,40 @@ fn forces_a_thousand_times_the_bond_strength_break_everything_cleanly() {
         frame(0, f.clone()),
         frame(1, f),
     ];
-    let run = replay(&alumina(&[]), msgs);
-    assert_finite(&run);
-    // Every bond crossing the mid-plane (4×4 x-bonds) fails; flying
-    // particles are allowed, NaN is not.
-    assert!(run.breaks >= 16, "only {} bonds broke", run.breaks);
-    assert_eq!(
-        run.summary.cracks_normal + run.summary.cracks_shear,
-        run.breaks as u64
-    );
+    let frictionless = [ENGINES[1], "contact.friction=0"];
+    for set in [&[ENGINES[0]][..], &frictionless, &[ENGINES[1]]] {
+        let run = replay(&alumina(set), msgs.clone());
+        if run.summary.status != "complete" {
+            // The static engine may find no quasi-static answer (loaded
+            // mechanisms of the broken lattice): a clear refusal naming
+            // the frame, not an endless slide (176 m in 11 min before the
+            // check) or NaN.
+            assert_ne!(set[0], ENGINES[0], "{}", run.summary.status);
+            assert!(
+                run.summary.status.starts_with("frame 0: ")
+                    && run.summary.status.contains("no quasi-static equilibrium"),
+                "{}",
+                run.summary.status
+            );
+            continue;
+        }
+        assert_finite(&run);
+        // Every bond crossing the mid-plane (4×4 x-bonds) fails; flying
+        // particles (dynamic) and free clusters (static: their rigid
+        // modes held) are allowed, NaN is not.
+        assert!(run.breaks >= 16, "{set:?}: only {} bonds broke", run.breaks);
+        if set[0] == ENGINES[1] {
+            // A static answer is one of the linearised packing: no
+            // particle further than ten radii from its site.
+            for r in &run.reports {
+                assert!(r.max_displacement_m <= 10.0 * 2.5e-7, "{set:?}: {r:?}");
+            }
+        }
+        assert_eq!(
+            run.summary.cracks_normal + run.summary.cracks_shear,
+            run.breaks as u64
+        );
+    }
 }
 
 #[test]
@@ -238,8 +286,10 @@ fn smallest_lattice_and_one_cell_slab_dry_and_relax() {
             "forces.scale_n=1e-9",
         ]);
         assert_dried_consistently(&end, &msgs);
-        let run = replay(&alumina(&[]), msgs);
-        assert_finite(&run);
+        for engine in ENGINES {
+            let run = replay(&alumina(&[engine]), msgs.clone());
+            assert_finite(&run);
+        }
     }
 }
 
