@@ -92,16 +92,25 @@ impl Reach {
         }
     }
 
-    /// `z[rows] = y` (`set`) or `z[rows] = 0`.
-    pub fn scatter(&self, y: Option<&[f64]>, z: &mut [f64]) {
+    /// `z[rows] = y` for `y` stored over the ranges.
+    pub fn write(&self, y: &[f64], z: &mut [f64]) {
         let mut at = 0;
         for &(start, len) in &self.ranges {
-            match y {
-                Some(y) => z[start..start + len].copy_from_slice(&y[at..at + len]),
-                None => z[start..start + len].fill(0.0),
-            }
+            z[start..start + len].copy_from_slice(&y[at..at + len]);
             at += len;
         }
+    }
+
+    /// `z[rows] = 0`.
+    pub fn clear(&self, z: &mut [f64]) {
+        for &(start, len) in &self.ranges {
+            z[start..start + len].fill(0.0);
+        }
+    }
+
+    /// One past the last row.
+    pub fn end(&self) -> usize {
+        self.ranges.last().map_or(0, |(s, l)| s + l)
     }
 }
 
@@ -366,7 +375,7 @@ impl Factor {
                 at += len;
             }
             // Every row the solve touched is in the reach.
-            reach.scatter(None, col);
+            reach.clear(col);
         }
         self.sparse_work = ws;
         (reach, y)

@@ -314,11 +314,11 @@ impl Solver {
         for i in 0..m0 {
             a[i * m..i * m + m0].copy_from_slice(&lr.lu[i * m0..(i + 1) * m0]);
         }
-        let mut dense = vec![0.0; factor_len(&lr.reaches)];
+        let mut dense = vec![0.0; lr.reaches.iter().map(Reach::end).max().unwrap_or(0)];
         let mut c_max = lr.c_max;
         for j in m0..m {
             let (rj, yj) = lr.column(j);
-            rj.scatter(Some(yj), &mut dense);
+            rj.write(yj, &mut dense);
             for i in 0..=j {
                 let (ri, yi) = lr.column(i);
                 let mut v = ri.dot(yi, &dense);
@@ -329,22 +329,13 @@ impl Solver {
                 a[i * m + j] = v;
                 a[j * m + i] = v;
             }
-            rj.scatter(None, &mut dense);
+            rj.clear(&mut dense);
         }
         lr.c_max = c_max;
         let ok = lu_extend(&mut a, &mut lr.pivots, m0, m, c_max);
         lr.lu = a;
         ok
     }
-}
-
-/// Length of a vector that holds every reach's rows.
-fn factor_len(reaches: &[Reach]) -> usize {
-    reaches
-        .iter()
-        .filter_map(|r| r.ranges.last().map(|(s, l)| s + l))
-        .max()
-        .unwrap_or(0)
 }
 
 #[cfg(test)]
@@ -513,14 +504,14 @@ mod tests {
                 factor.solve_with(&mut v, |z| dense = z.to_vec());
                 let yj = &y[j * reach.rows..(j + 1) * reach.rows];
                 let mut on_reach = vec![0.0; ndof];
-                reach.scatter(Some(yj), &mut on_reach);
+                reach.write(yj, &mut on_reach);
                 let scale = dense.iter().fold(0.0f64, |a, v| a.max(v.abs()));
                 for (i, (a, d)) in on_reach.iter().zip(&dense).enumerate() {
                     assert!((a - d).abs() <= 1e-12 * scale, "row {i}: {a} vs {d}");
                 }
                 // Outside the reach the dense half is exactly zero.
                 let mut outside = dense.clone();
-                reach.scatter(None, &mut outside);
+                reach.clear(&mut outside);
                 assert!(outside.iter().all(|v| *v == 0.0));
             }
         }
