@@ -299,11 +299,21 @@ impl Dem {
 
     /// Largest particle displacement since the start \[m\].
     pub fn max_displacement_m(&self) -> f64 {
+        self.farthest_particle().1
+    }
+
+    /// The particle farthest from its site and its distance \[m\] (the
+    /// first of equals; `(0, 0)` without particles).
+    pub fn farthest_particle(&self) -> (usize, f64) {
         self.particles
             .displacement_m
             .iter()
             .map(|&u| norm(u))
-            .fold(0.0, f64::max)
+            .enumerate()
+            .fold(
+                (0, 0.0),
+                |best, (p, u)| if u > best.1 { (p, u) } else { best },
+            )
     }
 
     /// Current centre of particle `p`.

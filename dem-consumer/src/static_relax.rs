@@ -982,7 +982,11 @@ impl Solver {
         self.load_q = load;
         self.x = x;
         self.pcg = work;
-        result.map(|()| (solved, tol <= tight))
+        // A solve that slid a particle out of the linearised packing has
+        // no answer to iterate on.
+        result
+            .and_then(|()| runaway(dem, self.radius))
+            .map(|()| (solved, tol <= tight))
     }
 
     /// Backtrack the Newton step `x` (already applied; residual `r`) until
@@ -1146,24 +1150,16 @@ impl Solver {
 /// hold). The frame then has no quasi-static answer in this model, and
 /// iterating on it only slides further (a 4×4×4 lattice at 10³× the bond
 /// strength slid 35 m in 22 525 Tresca solves, 400 s, before this check).
-fn runaway(dem: &Dem, radius: f64) -> Option<String> {
-    let (p, u) = dem
-        .particles
-        .displacement_m
-        .iter()
-        .map(|&u| norm(u))
-        .enumerate()
-        .fold(
-            (0, 0.0),
-            |best, (p, u)| if u > best.1 { (p, u) } else { best },
-        );
-    (u > RUNAWAY_RADII * radius).then(|| {
-        format!(
+fn runaway(dem: &Dem, radius: f64) -> Result<(), String> {
+    let (p, u) = dem.farthest_particle();
+    if u > RUNAWAY_RADII * radius {
+        return Err(format!(
             "no quasi-static equilibrium: particle {p} slid {u:.3e} m, more than {RUNAWAY_RADII} \
              radii of {radius:.3e} m (part of the aggregate is loaded past what its bonds and \
              friction hold); the dynamic engine follows such runaway loads"
-        )
-    })
+        ));
+    }
+    Ok(())
 }
 
 fn lattice_matches(s: &Solver, l: &Lattice) -> bool {
@@ -1261,13 +1257,6 @@ impl Relaxation for StaticRelaxation {
                 };
                 steps += 1;
                 s.counters.tresca_solves += 1;
-                if let Some(e) = runaway(dem, s.radius) {
-                    self.last_error = Some(e);
-                    let mut out = failed(dem);
-                    out.steps = steps;
-                    out.bonds_broken = broken;
-                    return out;
-                }
                 let change = s.update_limits(dem, tol);
                 if change <= tol {
                     if solved && tight {

@@ -70,41 +70,48 @@ pub struct Reach {
 }
 
 impl Reach {
+    /// Each range as (its rows in a full vector, its values in a vector
+    /// stored over the ranges).
+    fn spans(&self) -> impl Iterator<Item = (std::ops::Range<usize>, std::ops::Range<usize>)> {
+        self.ranges.iter().scan(0, |at, &(start, len)| {
+            let span = (start..start + len, *at..*at + len);
+            *at += len;
+            Some(span)
+        })
+    }
+
     /// `Σ y_i z_i` for `y` stored over the ranges, `z` a full vector.
     pub fn dot(&self, y: &[f64], z: &[f64]) -> f64 {
-        let mut sum = 0.0;
-        let mut at = 0;
-        for &(start, len) in &self.ranges {
-            sum += dot(&y[at..at + len], &z[start..start + len]);
-            at += len;
-        }
-        sum
+        self.spans().map(|(zr, yr)| dot(&y[yr], &z[zr])).sum()
     }
 
     /// `z −= a y` for `y` stored over the ranges.
     pub fn sub_scaled(&self, a: f64, y: &[f64], z: &mut [f64]) {
-        let mut at = 0;
-        for &(start, len) in &self.ranges {
-            for (zi, yi) in z[start..start + len].iter_mut().zip(&y[at..at + len]) {
+        for (zr, yr) in self.spans() {
+            for (zi, yi) in z[zr].iter_mut().zip(&y[yr]) {
                 *zi -= a * yi;
             }
-            at += len;
         }
     }
 
     /// `z[rows] = y` for `y` stored over the ranges.
     pub fn write(&self, y: &[f64], z: &mut [f64]) {
-        let mut at = 0;
-        for &(start, len) in &self.ranges {
-            z[start..start + len].copy_from_slice(&y[at..at + len]);
-            at += len;
+        for (zr, yr) in self.spans() {
+            z[zr].copy_from_slice(&y[yr]);
+        }
+    }
+
+    /// `y = z[rows]`, stored over the ranges.
+    pub fn read(&self, z: &[f64], y: &mut [f64]) {
+        for (zr, yr) in self.spans() {
+            y[yr].copy_from_slice(&z[zr]);
         }
     }
 
     /// `z[rows] = 0`.
     pub fn clear(&self, z: &mut [f64]) {
-        for &(start, len) in &self.ranges {
-            z[start..start + len].fill(0.0);
+        for (zr, _) in self.spans() {
+            z[zr].fill(0.0);
         }
     }
 
@@ -368,12 +375,7 @@ impl Factor {
         let mut y = vec![0.0; reach.rows * k];
         for j in 0..k {
             let col = &mut ws[j * n..(j + 1) * n];
-            let mut at = 0;
-            for &(start, len) in &reach.ranges {
-                y[j * reach.rows + at..j * reach.rows + at + len]
-                    .copy_from_slice(&col[start..start + len]);
-                at += len;
-            }
+            reach.read(col, &mut y[j * reach.rows..(j + 1) * reach.rows]);
             // Every row the solve touched is in the reach.
             reach.clear(col);
         }
