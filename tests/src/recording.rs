@@ -31,6 +31,13 @@ pub fn bond_breaks(msgs: &[Message]) -> Vec<BondBreak> {
         .collect()
 }
 
+/// Frames whose equilibrium report says they did not converge.
+pub fn unconverged_frames(msgs: &[Message]) -> usize {
+    msgs.iter()
+        .filter(|m| matches!(m, Message::Equilibrium(e) if !e.converged))
+        .count()
+}
+
 pub fn summary(msgs: &[Message]) -> Option<RunSummary> {
     msgs.iter().rev().find_map(|m| match m {
         Message::Summary(s) => Some(s.clone()),

@@ -19,7 +19,7 @@ use std::time::Instant;
 use inspect::plot::{Axis, Chart, Series, SeriesStyle, draw_chart, palette};
 use protocol::{CrackKind, Message};
 use tests::paper::{case_dir, consume, material_path, produce, scene_path};
-use tests::recording::read_all;
+use tests::recording::{read_all, unconverged_frames};
 
 /// One point of the sweep: drying-side and mechanics-side overrides.
 struct Setting {
@@ -190,10 +190,7 @@ fn static_vs_dynamic(lattice: [u32; 3], frictionless: bool) {
         let t0 = Instant::now();
         let (path, s) = consume(&rec, &args, &dir.join(format!("run-{i}"))).remove(0);
         let wall = t0.elapsed().as_secs_f64();
-        let unconverged = read_all(&path)
-            .iter()
-            .filter(|m| matches!(m, Message::Equilibrium(e) if !e.converged))
-            .count();
+        let unconverged = unconverged_frames(&read_all(&path));
         println!(
             "| {label} | {wall:.1} | {} | {} | {} | {} | {} | {unconverged} | {} |",
             s.first_period.normal,

@@ -12,7 +12,7 @@ use protocol::{DryingPeriod, Message, RunSummary};
 use tests::paper::{
     at_saturation, case_dir, consume, material_path, mean_std, produce, scene_path,
 };
-use tests::recording::{bond_breaks, read_all};
+use tests::recording::{bond_breaks, read_all, unconverged_frames};
 
 /// Saturation at which the paper's first drying period ends (Table 2 text).
 const PAPER_FIRST_PERIOD_END: f64 = 0.75;
@@ -265,10 +265,7 @@ fn fig11_12() {
             .remove(0);
             let (n, sh) = (s.cracks_normal, s.cracks_shear);
             let msgs = read_all(&out);
-            let unconverged = msgs
-                .iter()
-                .filter(|m| matches!(m, Message::Equilibrium(e) if !e.converged))
-                .count();
+            let unconverged = unconverged_frames(&msgs);
             println!(
                 "{regime:<12}{label:<30}{:>8} ({:>3}){:>8} ({:>3}){:>8} ({:>3}){:>8} of {}",
                 n,
