@@ -118,7 +118,7 @@ mod tests {
             time_s: 1.0,
             saturation: 0.25,
             steps: 7,
-            unbalanced_ratio: 1e-3,
+            balance: protocol::Balance::UnbalancedRatio(1e-3),
             converged: false,
             kinetic_energy_j: 0.0,
             max_displacement_m: 0.0,

@@ -22,6 +22,8 @@
 //! Particles held fixed (inverse mass 0; only tests do this) are left out
 //! of the numerator: their net force is a support reaction.
 
+use protocol::Balance;
+
 use crate::dem::Dem;
 use crate::kernel::BreakEvent;
 use crate::material::{EngineKind, Material};
@@ -51,7 +53,8 @@ pub fn unbalanced_ratio(
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RelaxOutcome {
     pub steps: u64,
-    pub unbalanced_ratio: f64,
+    /// The engine's distance from equilibrium (its own measure).
+    pub balance: Balance,
     pub converged: bool,
     pub kinetic_energy_j: f64,
     pub max_displacement_m: f64,
@@ -187,7 +190,7 @@ impl Relaxation for DynamicRelaxation {
         }
         RelaxOutcome {
             steps,
-            unbalanced_ratio: ratio,
+            balance: Balance::UnbalancedRatio(ratio),
             converged,
             kinetic_energy_j: dem.kinetic_energy_j(),
             max_displacement_m: dem.max_displacement_m(),

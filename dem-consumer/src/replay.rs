@@ -240,15 +240,16 @@ impl Running {
                 reason: format!("{} engine could not relax it: {reason}", self.engine.name()),
             });
         }
-        if !out.unbalanced_ratio.is_finite() {
+        if !out.balance.value().is_finite() {
             // Never written: JSON has no NaN/∞, and a reader could not
             // tell it from a real value.
             return Err(DemError::BadFrame {
                 frame: f.seq,
                 reason: format!(
-                    "{} engine returned a non-finite unbalanced ratio ({})",
+                    "{} engine returned a non-finite {} ({})",
                     self.engine.name(),
-                    out.unbalanced_ratio
+                    out.balance.key(),
+                    out.balance.value()
                 ),
             });
         }
@@ -261,7 +262,7 @@ impl Running {
             time_s: f.time_s,
             saturation: f.saturation,
             steps: out.steps,
-            unbalanced_ratio: out.unbalanced_ratio,
+            balance: out.balance,
             converged: out.converged,
             kinetic_energy_j: out.kinetic_energy_j,
             max_displacement_m: out.max_displacement_m,

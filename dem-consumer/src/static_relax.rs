@@ -101,7 +101,7 @@
 //! a slip-limit iteration that does not settle with an unconverged report.
 //!
 //! **Reports.** `steps` = number of Tresca solves (slip-limit and break
-//! iterations), `unbalanced_ratio` = `‖K u − F‖/max ‖F‖` (net
+//! iterations), `residual` = `‖K u − F‖/max ‖F‖` (net
 //! generalised force, moments divided by R, over the largest applied load
 //! of the run so far: the dry state's zero load is measured against the
 //! run's force scale), kinetic energy 0.
@@ -117,6 +117,8 @@ mod low_rank;
 mod pcg;
 mod rigid_modes;
 mod stiffness;
+
+use protocol::Balance;
 
 use factor::Factor;
 
@@ -1179,7 +1181,7 @@ impl Relaxation for StaticRelaxation {
         self.last_error = None;
         let failed = |dem: &Dem| RelaxOutcome {
             steps: 0,
-            unbalanced_ratio: f64::INFINITY,
+            balance: Balance::Residual(f64::INFINITY),
             converged: false,
             kinetic_energy_j: 0.0,
             max_displacement_m: dem.max_displacement_m(),
@@ -1298,7 +1300,7 @@ impl Relaxation for StaticRelaxation {
         let ratio = s.relative_residual(dem);
         RelaxOutcome {
             steps,
-            unbalanced_ratio: ratio,
+            balance: Balance::Residual(ratio),
             converged: settled && ratio < RESIDUAL_TOLERANCE,
             kinetic_energy_j: 0.0,
             max_displacement_m: dem.max_displacement_m(),

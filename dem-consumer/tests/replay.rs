@@ -35,7 +35,8 @@ fn zero_forces_give_zero_displacement_and_no_cracks() {
         assert_eq!(e.max_displacement_m, 0.0);
         assert_eq!(e.kinetic_energy_j, 0.0);
         assert!(e.converged);
-        assert_eq!(e.unbalanced_ratio, 0.0);
+        // The dynamic engine reports its own measure.
+        assert_eq!(e.balance, protocol::Balance::UnbalancedRatio(0.0));
     }
 }
 
@@ -401,7 +402,7 @@ fn forces_far_above_the_strength_break_everything_and_stay_finite() {
     for m in &out {
         match m {
             Message::Equilibrium(e) => {
-                assert!(e.unbalanced_ratio.is_finite() && e.kinetic_energy_j.is_finite());
+                assert!(e.balance.value().is_finite() && e.kinetic_energy_j.is_finite());
                 assert!(e.max_displacement_m.is_finite());
             }
             Message::ContactForces(c) => {

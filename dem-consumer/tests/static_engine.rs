@@ -171,7 +171,7 @@ fn static_solution_balances_force_and_moment_at_every_particle() {
     let mut engine = StaticRelaxation::new(StaticSettings::default());
     let (out, _) = solve_static(&mut s, &mut engine);
     assert!(out.converged, "{out:?}");
-    assert!(out.unbalanced_ratio < 1e-12, "{out:?}");
+    assert!(out.balance.value() < 1e-12, "{out:?}");
     assert_eq!(out.kinetic_energy_j, 0.0);
     let fmax = s
         .particles
@@ -551,13 +551,13 @@ fn unloaded_frame_after_a_loaded_one_reports_a_finite_residual() {
     let mut engine = StaticRelaxation::new(StaticSettings::default());
     s.particles.external_force_n.copy_from_slice(&load);
     let (loaded, breaks) = solve_static(&mut s, &mut engine);
-    assert!(loaded.unbalanced_ratio.is_finite() && !breaks.is_empty());
+    assert!(loaded.balance.value().is_finite() && !breaks.is_empty());
     for f in s.particles.external_force_n.iter_mut() {
         *f = [0.0; 3];
     }
     let (dry, _) = solve_static(&mut s, &mut engine);
     assert!(
-        dry.unbalanced_ratio.is_finite() && dry.unbalanced_ratio < 1e-9,
+        dry.balance.value().is_finite() && dry.balance.value() < 1e-9,
         "{dry:?}"
     );
     assert!(dry.converged, "{dry:?}");

@@ -14,7 +14,7 @@ pub struct ProtocolVersion {
 }
 
 /// The version this build writes and the only major it reads.
-pub const PROTOCOL_VERSION: ProtocolVersion = ProtocolVersion { major: 1, minor: 0 };
+pub const PROTOCOL_VERSION: ProtocolVersion = ProtocolVersion { major: 1, minor: 1 };
 
 /// Identifier of the particle↔face incidence convention (see README,
 /// "Numbering"): particles `(i,j,k)` at `2R·(i,j,k)`, index `i + Px·(j + Py·k)`,
@@ -188,13 +188,47 @@ pub struct EquilibriumReport {
     pub time_s: f64,
     pub saturation: f64,
     pub steps: u64,
-    /// Mean unbalanced force / mean contact force (dynamic engine) or the
-    /// relative residual (static engine) reached.
-    pub unbalanced_ratio: f64,
+    /// How close to equilibrium the frame was left, in the measure of the
+    /// engine that relaxed it: `{"unbalanced_ratio": x}` (dynamic) or
+    /// `{"residual": x}` (static). Nested, not flattened, so that the
+    /// report stays encodable by both codecs.
+    pub balance: Balance,
     pub converged: bool,
     pub kinetic_energy_j: f64,
     pub max_displacement_m: f64,
     pub bonds_broken: u32,
+}
+
+/// A frame's distance from equilibrium. The two engines measure different
+/// things, so each has its own key in the report.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub enum Balance {
+    /// Dynamic engine: mean unbalanced force / mean contact force reached
+    /// (the paper's convergence measure).
+    #[serde(rename = "unbalanced_ratio")]
+    UnbalancedRatio(f64),
+    /// Static engine: relative residual `‖K u − F‖ / max ‖F‖` of the
+    /// solution (net generalised force, moments divided by R, over the
+    /// largest applied load of the run so far).
+    #[serde(rename = "residual")]
+    Residual(f64),
+}
+
+impl Balance {
+    /// The measure's value, whichever it is.
+    pub fn value(self) -> f64 {
+        match self {
+            Balance::UnbalancedRatio(v) | Balance::Residual(v) => v,
+        }
+    }
+
+    /// The measure's key in the report.
+    pub fn key(self) -> &'static str {
+        match self {
+            Balance::UnbalancedRatio(_) => "unbalanced_ratio",
+            Balance::Residual(_) => "residual",
+        }
+    }
 }
 
 /// Bond forces of the whole lattice at one frame (bulk, bincode).

@@ -164,3 +164,48 @@ fn bincode_schemas_document_the_layout() {
         assert!(comment.contains("config::standard()"), "{}", t.file);
     }
 }
+
+#[test]
+fn equilibrium_reports_name_their_engines_measure() {
+    // The two engines measure different things (issue 8): the dynamic
+    // engine's report carries `balance.unbalanced_ratio`, the static
+    // one's `balance.residual`, never both, and the schema refuses a
+    // report with both or neither.
+    let v = validator(schema::for_topic(topics::EQUILIBRIUM).unwrap());
+    for (balance, key, other) in [
+        (
+            Balance::UnbalancedRatio(1e-4),
+            "unbalanced_ratio",
+            "residual",
+        ),
+        (Balance::Residual(3e-15), "residual", "unbalanced_ratio"),
+    ] {
+        let report = EquilibriumReport {
+            frame_seq: 3,
+            time_s: 0.5,
+            saturation: 0.75,
+            steps: 12,
+            balance,
+            converged: true,
+            kinetic_energy_j: 0.0,
+            max_displacement_m: 1e-10,
+            bonds_broken: 2,
+        };
+        let msg = Message::Equilibrium(report.clone());
+        let bytes = codec::json::encode(&msg).unwrap();
+        let mut json: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+        assert_eq!(
+            json["balance"][key],
+            serde_json::json!(balance.value()),
+            "{json}"
+        );
+        assert!(json["balance"].get(other).is_none(), "{json}");
+        assert!(v.is_valid(&json));
+        let back = codec::json::decode(topics::EQUILIBRIUM, &bytes).unwrap();
+        assert_eq!(back, msg);
+        json["balance"][other] = 1.0.into();
+        assert!(!v.is_valid(&json), "both measures: {json}");
+        json["balance"] = serde_json::json!({});
+        assert!(!v.is_valid(&json), "no measure: {json}");
+    }
+}

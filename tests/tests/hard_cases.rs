@@ -57,7 +57,7 @@ fn assert_finite(run: &Run) {
     assert_eq!(run.summary.status, "complete", "{}", run.summary.status);
     for r in &run.reports {
         assert!(
-            r.unbalanced_ratio.is_finite()
+            r.balance.value().is_finite()
                 && r.kinetic_energy_j.is_finite()
                 && r.max_displacement_m.is_finite(),
             "non-finite state in frame {}: {r:?}",

@@ -47,7 +47,7 @@ fn static_engine_reaches_equilibrium_in_every_frame_of_a_real_drying() {
     assert_eq!(reports.len(), 99, "one report per frame");
     for e in &reports {
         assert!(
-            e.converged && e.unbalanced_ratio < 1e-9,
+            e.converged && matches!(e.balance, protocol::Balance::Residual(r) if r < 1e-9),
             "frame {} not in equilibrium: {e:?}",
             e.frame_seq
         );

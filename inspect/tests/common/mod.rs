@@ -361,7 +361,7 @@ pub fn consumer_messages() -> Vec<Message> {
             time_s: time(seq),
             saturation: saturation(seq),
             steps: 100,
-            unbalanced_ratio: 1e-3,
+            balance: protocol::Balance::UnbalancedRatio(1e-3),
             converged: true,
             kinetic_energy_j: 1e-20,
             max_displacement_m: 1e-9,

@@ -183,7 +183,7 @@ pub fn recording(frames: u64, particles: u32) -> Vec<Message> {
         time_s: 0.74,
         saturation: d.unit(),
         steps: 500,
-        unbalanced_ratio: 1e-4,
+        balance: Balance::UnbalancedRatio(1e-4),
         converged: false,
         kinetic_energy_j: 5e-324,
         max_displacement_m: d.force(),
