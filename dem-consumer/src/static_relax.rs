@@ -101,7 +101,7 @@
 //! a slip-limit iteration that does not settle with an unconverged report.
 //!
 //! **Reports.** `steps` = number of Tresca solves (slip-limit and break
-//! iterations), `residual` = `‖K u − F‖/max ‖F‖` (net
+//! iterations), `balance.residual` = `‖K u − F‖/max ‖F‖` (net
 //! generalised force, moments divided by R, over the largest applied load
 //! of the run so far: the dry state's zero load is measured against the
 //! run's force scale), kinetic energy 0.

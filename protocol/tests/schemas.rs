@@ -209,3 +209,22 @@ fn equilibrium_reports_name_their_engines_measure() {
         assert!(!v.is_valid(&json), "no measure: {json}");
     }
 }
+
+#[test]
+fn a_protocol_1_0_equilibrium_report_still_reads() {
+    // 1.0 wrote one top-level `unbalanced_ratio` for either engine; a 1.1
+    // reader takes it as the dynamic engine's ratio (minor versions stay
+    // readable).
+    let old = br#"{"frame_seq":4,"time_s":0.25,"saturation":0.5,"steps":500,"unbalanced_ratio":0.002,"converged":false,"kinetic_energy_j":1e-20,"max_displacement_m":3e-11,"bonds_broken":1}"#;
+    match codec::json::decode(topics::EQUILIBRIUM, old).unwrap() {
+        Message::Equilibrium(e) => {
+            assert_eq!(e.balance, Balance::UnbalancedRatio(0.002));
+            assert_eq!((e.frame_seq, e.steps, e.bonds_broken), (4, 500, 1));
+        }
+        other => panic!("{other:?}"),
+    }
+    // Neither form: a clear decode error naming the topic.
+    let neither = br#"{"frame_seq":4,"time_s":0.25,"saturation":0.5,"steps":500,"converged":false,"kinetic_energy_j":1e-20,"max_displacement_m":3e-11,"bonds_broken":1}"#;
+    let err = codec::json::decode(topics::EQUILIBRIUM, neither).unwrap_err();
+    assert!(err.to_string().contains(topics::EQUILIBRIUM), "{err}");
+}

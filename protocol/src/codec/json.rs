@@ -31,7 +31,30 @@ pub fn decode(topic: &str, bytes: &[u8]) -> Result<Message, ProtocolError> {
     if topic == topics::HEADER {
         check_header_version(bytes)?;
     }
+    if topic == topics::EQUILIBRIUM
+        && let Some(upgraded) = equilibrium_from_1_0(bytes)
+    {
+        return decode_by_topic!(topic, body_of, &upgraded);
+    }
     decode_by_topic!(topic, body_of, bytes)
+}
+
+/// A protocol 1.0 equilibrium report had a top-level `unbalanced_ratio`
+/// for both engines (1.1 nests each engine's own measure in `balance`).
+/// Such a report reads as a dynamic engine's ratio — the only meaning 1.0
+/// could state — so that older recordings stay readable.
+fn equilibrium_from_1_0(bytes: &[u8]) -> Option<Vec<u8>> {
+    let mut value: Value = serde_json::from_slice(bytes).ok()?;
+    let map = value.as_object_mut()?;
+    if map.contains_key("balance") {
+        return None;
+    }
+    let ratio = map.remove("unbalanced_ratio")?;
+    map.insert(
+        "balance".into(),
+        serde_json::json!({ "unbalanced_ratio": ratio }),
+    );
+    serde_json::to_vec(&value).ok()
 }
 
 fn body_of<T: DeserializeOwned>(topic: &str, bytes: &[u8]) -> Result<T, ProtocolError> {
