@@ -31,12 +31,15 @@ pub fn decode(topic: &str, bytes: &[u8]) -> Result<Message, ProtocolError> {
     if topic == topics::HEADER {
         check_header_version(bytes)?;
     }
-    if topic == topics::EQUILIBRIUM
+    let decoded = decode_by_topic!(topic, body_of, bytes);
+    // Only a report that does not read as 1.1 is parsed a second time.
+    if decoded.is_err()
+        && topic == topics::EQUILIBRIUM
         && let Some(upgraded) = equilibrium_from_1_0(bytes)
     {
         return decode_by_topic!(topic, body_of, &upgraded);
     }
-    decode_by_topic!(topic, body_of, bytes)
+    decoded
 }
 
 /// A protocol 1.0 equilibrium report had a top-level `unbalanced_ratio`
