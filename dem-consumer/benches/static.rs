@@ -7,7 +7,10 @@
 //! short run; `-- --dims 20x20x40` to add a lattice; `-- --recording
 //! PATH.mcap` to replay a recording, repeatable; `-- --set key=value` to
 //! override a material key for the recordings, e.g. `contact.friction=0`;
-//! `-- --frames N` to replay only a recording's first N frames;
+//! `-- --frames N` to replay only the first N frames (of a recording, and
+//! of each synthetic drying); `-- --force-scale F` for the synthetic
+//! drying's force scale in N (a small one breaks no bond: one frame is
+//! then the linear algebra of the contact states alone);
 //! `-- --low-rank N` to cap the low-rank update of the factor at N columns,
 //! 0 = off; `-- --outer-forcing X` for the inexact Coulomb iteration's
 //! forcing, 0 = every Tresca solve tight; `-- --no-synthetic` to replay
@@ -67,12 +70,19 @@ fn relax_all(
     }
 }
 
-fn synthetic(dims: [usize; 3], frames: u64, settings: StaticSettings) -> Run {
+fn synthetic(
+    dims: [usize; 3],
+    frames: u64,
+    max_frames: usize,
+    force_scale_n: f64,
+    settings: StaticSettings,
+) -> Run {
     let m = source(ALUMINA, &["relaxation.engine=static", "contact.friction=0"])
-        .resolve(R, FORCE_SCALE_N)
+        .resolve(R, force_scale_n)
         .unwrap();
     let dem = Dem::new(Lattice::new(dims, R).unwrap(), m, 1).unwrap();
-    let msgs = synthetic_drying(dims, FORCE_SCALE_N, frames);
+    let mut msgs = synthetic_drying(dims, force_scale_n, frames);
+    msgs.truncate(max_frames);
     relax_all("synthetic, μ = 0".into(), dims, dem, &msgs, settings)
 }
 
@@ -144,6 +154,7 @@ fn main() {
     let mut recordings: Vec<String> = Vec::new();
     let mut sets: Vec<String> = Vec::new();
     let mut max_frames = usize::MAX;
+    let mut force_scale_n = FORCE_SCALE_N;
     let mut settings = StaticSettings::default();
     for w in args.windows(2) {
         match w[0].as_str() {
@@ -156,6 +167,7 @@ fn main() {
             "--recording" => recordings.push(w[1].clone()),
             "--set" => sets.push(w[1].clone()),
             "--frames" => max_frames = w[1].parse().unwrap_or(usize::MAX),
+            "--force-scale" => force_scale_n = w[1].parse().unwrap_or(force_scale_n),
             "--low-rank" => {
                 settings.low_rank_columns = w[1].parse().unwrap_or(settings.low_rank_columns)
             }
@@ -166,7 +178,7 @@ fn main() {
         }
     }
     println!(
-        "Static engine, Table 1 material (parallel bonds, rotation), 1 thread; synthetic drying at force scale {FORCE_SCALE_N:e} N; low-rank update capped at {} columns; outer forcing {}",
+        "Static engine, Table 1 material (parallel bonds, rotation), 1 thread; synthetic drying at force scale {force_scale_n:e} N; low-rank update capped at {} columns; outer forcing {}",
         settings.low_rank_columns, settings.outer_forcing
     );
     println!(
@@ -177,15 +189,25 @@ fn main() {
         row(&synthetic(
             [5, 5, 10],
             if quick { 50 } else { 200 },
+            max_frames,
+            force_scale_n,
             settings,
         ));
         row(&synthetic(
             [10, 10, 20],
             if quick { 20 } else { 100 },
+            max_frames,
+            force_scale_n,
             settings,
         ));
         for d in extra {
-            row(&synthetic(d, if quick { 3 } else { 10 }, settings));
+            row(&synthetic(
+                d,
+                if quick { 3 } else { 10 },
+                max_frames,
+                force_scale_n,
+                settings,
+            ));
         }
     }
     for r in &recordings {
