@@ -123,15 +123,83 @@ impl Lattice {
         None
     }
 
+    /// Every slot that holds a bond, as `(d, p)`: by direction, then by
+    /// lower particle — the order of the slot arrays, which every sum over
+    /// bonds follows (floating-point sums must not depend on the loop that
+    /// visits them). Coordinates are stepped, not divided out per slot.
+    pub fn slots(&self) -> Slots {
+        Slots {
+            dims: self.dims,
+            d: 0,
+            c: [0; 3],
+            p: 0,
+        }
+    }
+
     /// Particles joined by the bond in slot `p` of direction `d`.
     pub fn bond_particles(&self, d: usize, p: usize) -> [u32; 2] {
         [p as u32, (p + self.strides[d]) as u32]
     }
 }
 
+/// Iterator of [`Lattice::slots`]; owns a copy of the dimensions, so the
+/// lattice (or a struct holding it) may be changed while it runs.
+#[derive(Debug, Clone)]
+pub struct Slots {
+    dims: [usize; 3],
+    d: usize,
+    /// Coordinates of particle `p`.
+    c: [usize; 3],
+    p: usize,
+}
+
+impl Iterator for Slots {
+    type Item = (usize, usize);
+
+    fn next(&mut self) -> Option<(usize, usize)> {
+        while self.d < 3 {
+            if self.c[2] == self.dims[2] {
+                self.d += 1;
+                self.c = [0; 3];
+                self.p = 0;
+                continue;
+            }
+            let (d, p, c) = (self.d, self.p, self.c);
+            self.p += 1;
+            self.c[0] += 1;
+            if self.c[0] == self.dims[0] {
+                self.c[0] = 0;
+                self.c[1] += 1;
+                if self.c[1] == self.dims[1] {
+                    self.c[1] = 0;
+                    self.c[2] += 1;
+                }
+            }
+            if c[d] + 1 < self.dims[d] {
+                return Some((d, p));
+            }
+        }
+        None
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn slots_are_the_bonded_slots_in_slot_array_order() {
+        for dims in [[1, 1, 1], [1, 3, 2], [4, 1, 1], [5, 5, 10], [3, 4, 5]] {
+            let l = Lattice::new(dims, 1.0).unwrap();
+            let expected: Vec<(usize, usize)> = (0..3)
+                .flat_map(|d| (0..l.particle_count).map(move |p| (d, p)))
+                .filter(|&(d, p)| l.slot_has_bond(d, p))
+                .collect();
+            let got: Vec<(usize, usize)> = l.slots().collect();
+            assert_eq!(got, expected, "{dims:?}");
+            assert_eq!(got.len(), l.bond_count(), "{dims:?}");
+        }
+    }
 
     #[test]
     fn bond_counts_match_the_paper() {

@@ -402,7 +402,7 @@ struct Cluster {
 
 #[derive(Debug, Clone)]
 struct Solver {
-    dims: [usize; 3],
+    lattice: Lattice,
     n: usize,
     radius: f64,
     rotation: bool,
@@ -553,7 +553,7 @@ impl Solver {
             slip_dir: vec![[0.0; 3]; n],
         };
         Ok(Self {
-            dims: l.dims,
+            lattice: l.clone(),
             n,
             radius: l.radius_m,
             rotation: dem.effect_set.rotation,
@@ -604,16 +604,6 @@ impl Solver {
             lim_x: Vec::new(),
             lim_g: Vec::new(),
         })
-    }
-
-    fn lattice_strides(&self) -> [usize; 3] {
-        [1, self.dims[0], self.dims[0] * self.dims[1]]
-    }
-
-    fn slot_exists(&self, d: usize, p: usize) -> bool {
-        let [px, py, _] = self.dims;
-        let c = [p % px, (p / px) % py, p / (px * py)];
-        c[d] + 1 < self.dims[d]
     }
 
     fn held(&self, dof: usize) -> bool {
@@ -702,7 +692,7 @@ impl Solver {
 
     /// Forces of pair `(d, p)` in the current state.
     fn pair_forces(&self, dem: &Dem, d: usize, p: usize) -> PairForces {
-        let q = p + self.lattice_strides()[d];
+        let q = p + self.lattice.strides[d];
         let e = AXES[d];
         let u = &dem.particles.displacement_m;
         let r = self.radius;
@@ -776,20 +766,15 @@ impl Solver {
             r[6 * p..6 * p + 3].copy_from_slice(f);
             r[6 * p + 3..6 * p + 6].fill(0.0);
         }
-        let strides = self.lattice_strides();
-        for d in 0..3 {
-            for p in 0..self.n {
-                if !self.slot_exists(d, p) {
-                    continue;
-                }
-                let q = p + strides[d];
-                let f = self.pair_forces(dem, d, p);
-                for x in 0..3 {
-                    r[6 * q + x] += f.force[x];
-                    r[6 * p + x] -= f.force[x];
-                    r[6 * q + 3 + x] += f.moment_upper[x] / rr;
-                    r[6 * p + 3 + x] += f.moment_lower[x] / rr;
-                }
+        let strides = self.lattice.strides;
+        for (d, p) in self.lattice.slots() {
+            let q = p + strides[d];
+            let f = self.pair_forces(dem, d, p);
+            for x in 0..3 {
+                r[6 * q + x] += f.force[x];
+                r[6 * p + x] -= f.force[x];
+                r[6 * q + 3 + x] += f.moment_upper[x] / rr;
+                r[6 * p + 3 + x] += f.moment_lower[x] / rr;
             }
         }
     }
@@ -815,14 +800,10 @@ impl Solver {
     fn energy(&self, dem: &Dem, load: &[f64]) -> (f64, f64) {
         let mut e = 0.0;
         let mut mag = 0.0;
-        for d in 0..3 {
-            for p in 0..self.n {
-                if self.slot_exists(d, p) {
-                    let u = self.pair_forces(dem, d, p).energy;
-                    e += u;
-                    mag += u.abs();
-                }
-            }
+        for (d, p) in self.lattice.slots() {
+            let u = self.pair_forces(dem, d, p).energy;
+            e += u;
+            mag += u.abs();
         }
         let (u, th) = (&dem.particles.displacement_m, &self.theta);
         for p in 0..self.n {
@@ -1050,24 +1031,22 @@ impl Solver {
     fn most_loaded_bond(&self, dem: &Dem) -> Option<(f64, usize, usize)> {
         let l = &dem.lattice;
         let mut over: Vec<(f64, u32, usize, usize)> = Vec::new();
-        for d in 0..3 {
-            for p in 0..self.n {
-                if !self.slot_exists(d, p) || !dem.bonds.dirs[d].intact[p] {
-                    continue;
-                }
-                let f = self.pair_forces(dem, d, p);
-                let (normal, shear) = if let Some(pb) = self.pb {
-                    let (s, t) = pb.stresses(f.bond_normal, f.bond_shear, f.bond_moment, AXES[d]);
-                    pb.ratios(s, t)
-                } else if let Some(cb) = self.cb {
-                    cb.ratios(-f.contact_normal, norm(f.contact_shear))
-                } else {
-                    continue;
-                };
-                let ratio = normal.max(shear);
-                if ratio >= 1.0 {
-                    over.push((ratio, l.bond_id(d, p).unwrap_or(u32::MAX), d, p));
-                }
+        for (d, p) in l.slots() {
+            if !dem.bonds.dirs[d].intact[p] {
+                continue;
+            }
+            let f = self.pair_forces(dem, d, p);
+            let (normal, shear) = if let Some(pb) = self.pb {
+                let (s, t) = pb.stresses(f.bond_normal, f.bond_shear, f.bond_moment, AXES[d]);
+                pb.ratios(s, t)
+            } else if let Some(cb) = self.cb {
+                cb.ratios(-f.contact_normal, norm(f.contact_shear))
+            } else {
+                continue;
+            };
+            let ratio = normal.max(shear);
+            if ratio >= 1.0 {
+                over.push((ratio, l.bond_id(d, p).unwrap_or(u32::MAX), d, p));
             }
         }
         let top = over.iter().map(|b| b.0).fold(f64::NEG_INFINITY, f64::max);
@@ -1099,7 +1078,7 @@ impl Solver {
         } else {
             None
         }?;
-        let q = p + self.lattice_strides()[d];
+        let q = p + self.lattice.strides[d];
         let u = &dem.particles.displacement_m;
         Some(BreakEvent {
             dir: d as u8,
@@ -1165,7 +1144,7 @@ fn runaway(dem: &Dem, radius: f64) -> Result<(), String> {
 }
 
 fn lattice_matches(s: &Solver, l: &Lattice) -> bool {
-    s.dims == l.dims && s.radius == l.radius_m
+    s.lattice == *l
 }
 
 impl Relaxation for StaticRelaxation {

@@ -167,7 +167,7 @@ impl Solver {
         let (e1, e2) = (AXES[(d + 1) % 3], AXES[(d + 2) % 3]);
         let bm = &self.shear_kin[d];
         let gm = timestep::contact_kinematics(e, 1.0).1;
-        let q = p + self.lattice_strides()[d];
+        let q = p + self.lattice.strides[d];
         let along = |m: &[[f64; 12]; 3], w: V3, lambda: f64| {
             let mut g: [f64; 12] =
                 std::array::from_fn(|col| (0..3).map(|x| w[x] * m[x][col]).sum());
@@ -241,7 +241,7 @@ impl Solver {
                 continue;
             }
             let (d, p) = (i / n, i % n);
-            let base = (6 * p, 6 * (p + self.lattice_strides()[d]));
+            let base = (6 * p, 6 * (p + self.lattice.strides[d]));
             let before = self.channels(d, p, old, self.low_rank.rep_slip[i]);
             let slip = self.slip_of(d, p);
             let after = self.channels(d, p, code, slip);
@@ -426,7 +426,7 @@ mod tests {
         assert_eq!(s.counters.factorisations, 1);
         // Three interior bonds break, two bonded pairs' contacts open.
         for (d, p) in [(0, 4), (1, 13), (2, 10)] {
-            assert!(s.slot_exists(d, p));
+            assert!(s.lattice.slot_has_bond(d, p));
             dem.bonds.dirs[d].intact[p] = false;
         }
         s.pairs[0].closed[13] = false;
@@ -535,7 +535,7 @@ mod tests {
             (2, 10, 0.7 * ks, [1.0, 0.0, 0.0]),
             (1, 13, 0.5 * ks, [0.0; 3]),
         ] {
-            assert!(s.slot_exists(d, p));
+            assert!(s.lattice.slot_has_bond(d, p));
             s.pairs[d].slip[p] = true;
             s.pairs[d].slip_c[p] = c;
             s.pairs[d].slip_dir[p] = t;
@@ -562,22 +562,17 @@ mod tests {
         s.apply_k(&x, &mut k_app);
         // Channels plus the grounding.
         let mut k_ch: Vec<f64> = x.iter().map(|v| s.grounding * s.ground_k * v).collect();
-        let strides = s.lattice_strides();
-        for d in 0..3 {
-            for p in 0..s.n {
-                if !s.slot_exists(d, p) {
-                    continue;
-                }
-                let q = p + strides[d];
-                let code = s.codes[d * s.n + p];
-                for ch in s.channels(d, p, code, s.slip_of(d, p)) {
-                    let gx: f64 = (0..6)
-                        .map(|a| ch.g[a] * x[6 * p + a] + ch.g[6 + a] * x[6 * q + a])
-                        .sum();
-                    for a in 0..6 {
-                        k_ch[6 * p + a] += ch.lambda * ch.g[a] * gx;
-                        k_ch[6 * q + a] += ch.lambda * ch.g[6 + a] * gx;
-                    }
+        let strides = s.lattice.strides;
+        for (d, p) in s.lattice.slots() {
+            let q = p + strides[d];
+            let code = s.codes[d * s.n + p];
+            for ch in s.channels(d, p, code, s.slip_of(d, p)) {
+                let gx: f64 = (0..6)
+                    .map(|a| ch.g[a] * x[6 * p + a] + ch.g[6 + a] * x[6 * q + a])
+                    .sum();
+                for a in 0..6 {
+                    k_ch[6 * p + a] += ch.lambda * ch.g[a] * gx;
+                    k_ch[6 * q + a] += ch.lambda * ch.g[6 + a] * gx;
                 }
             }
         }

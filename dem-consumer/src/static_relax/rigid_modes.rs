@@ -17,25 +17,20 @@ impl Solver {
             }
             x
         }
-        let strides = self.lattice_strides();
+        let strides = self.lattice.strides;
         let mut sheared = vec![false; n];
-        for d in 0..3 {
-            for p in 0..n {
-                if !self.slot_exists(d, p) {
-                    continue;
+        for (d, p) in self.lattice.slots() {
+            let code = self.code(d, p, dem.bonds.dirs[d].intact[p]);
+            let (a, b, _, _) = self.coefficients(code);
+            if a > 0.0 || b > 0.0 {
+                let q = p + strides[d];
+                let (x, y) = (find(&mut parent, p), find(&mut parent, q));
+                if x != y {
+                    parent[x.max(y)] = x.min(y);
                 }
-                let code = self.code(d, p, dem.bonds.dirs[d].intact[p]);
-                let (a, b, _, _) = self.coefficients(code);
-                if a > 0.0 || b > 0.0 {
-                    let q = p + strides[d];
-                    let (x, y) = (find(&mut parent, p), find(&mut parent, q));
-                    if x != y {
-                        parent[x.max(y)] = x.min(y);
-                    }
-                    if b > 0.0 {
-                        sheared[p] = true;
-                        sheared[q] = true;
-                    }
+                if b > 0.0 {
+                    sheared[p] = true;
+                    sheared[q] = true;
                 }
             }
         }

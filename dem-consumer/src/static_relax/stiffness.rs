@@ -36,7 +36,7 @@ impl Solver {
         let mut s = Vec::with_capacity(4 * self.n);
         for d in 0..3 {
             for p in 0..self.n {
-                s.push(if self.slot_exists(d, p) {
+                s.push(if self.lattice.slot_has_bond(d, p) {
                     self.code(d, p, dem.bonds.dirs[d].intact[p])
                 } else {
                     0
@@ -65,50 +65,46 @@ impl Solver {
     /// Assemble `K + ε k_max I` (held DOFs: identity rows scaled by k_max).
     pub(super) fn assemble(&mut self, dem: &Dem) {
         self.values.fill(0.0);
-        let strides = self.lattice_strides();
+        let strides = self.lattice.strides;
         let r2 = self.radius * self.radius;
-        for d in 0..3 {
-            for p in 0..self.n {
-                if !self.slot_exists(d, p) {
-                    continue;
-                }
-                let code = self.code(d, p, dem.bonds.dirs[d].intact[p]);
-                let (a, b, twist, bend) = self.coefficients(code);
-                let st = self.shear_tangent(code, b, self.slip_of(d, p));
-                let b = st.across;
-                // Along t̂ the tangent differs from `across` by this.
-                let extra = (st.along != st.across).then(|| {
-                    let bm = &self.shear_kin[d];
-                    let g: [f64; 12] = std::array::from_fn(|col| {
-                        (0..3).map(|x| st.dir[x] * bm[x][col]).sum::<f64>()
-                    });
-                    (st.along - st.across, g)
-                });
-                if a == 0.0 && b == 0.0 && twist == 0.0 && bend == 0.0 && extra.is_none() {
-                    continue;
-                }
-                let q = p + strides[d];
-                // Index of q among p's upper neighbours (strides increase with d).
-                let k = (0..d).filter(|&dd| self.slot_exists(dd, p)).count();
-                let bs = &self.basis[d];
-                for r in 0..12 {
-                    let gr = if r < 6 { 6 * p + r } else { 6 * q + r - 6 };
-                    for c in 0..12 {
-                        let gc = if c < 6 { 6 * p + c } else { 6 * q + c - 6 };
-                        if gr < gc || self.held(gr) || self.held(gc) {
-                            continue;
-                        }
-                        let mut v = a * bs[0][r][c]
-                            + b * bs[1][r][c]
-                            + twist / r2 * bs[2][r][c]
-                            + bend / r2 * bs[3][r][c];
-                        if let Some((lambda, g)) = &extra {
-                            v += lambda * g[r] * g[c];
-                        }
-                        if v != 0.0 {
-                            let at = self.pos(gr, gc, k);
-                            self.values[at] += v;
-                        }
+        for (d, p) in self.lattice.slots() {
+            let code = self.code(d, p, dem.bonds.dirs[d].intact[p]);
+            let (a, b, twist, bend) = self.coefficients(code);
+            let st = self.shear_tangent(code, b, self.slip_of(d, p));
+            let b = st.across;
+            // Along t̂ the tangent differs from `across` by this.
+            let extra = (st.along != st.across).then(|| {
+                let bm = &self.shear_kin[d];
+                let g: [f64; 12] =
+                    std::array::from_fn(|col| (0..3).map(|x| st.dir[x] * bm[x][col]).sum::<f64>());
+                (st.along - st.across, g)
+            });
+            if a == 0.0 && b == 0.0 && twist == 0.0 && bend == 0.0 && extra.is_none() {
+                continue;
+            }
+            let q = p + strides[d];
+            // Index of q among p's upper neighbours (strides increase with d).
+            let k = (0..d)
+                .filter(|&dd| self.lattice.slot_has_bond(dd, p))
+                .count();
+            let bs = &self.basis[d];
+            for r in 0..12 {
+                let gr = if r < 6 { 6 * p + r } else { 6 * q + r - 6 };
+                for c in 0..12 {
+                    let gc = if c < 6 { 6 * p + c } else { 6 * q + c - 6 };
+                    if gr < gc || self.held(gr) || self.held(gc) {
+                        continue;
+                    }
+                    let mut v = a * bs[0][r][c]
+                        + b * bs[1][r][c]
+                        + twist / r2 * bs[2][r][c]
+                        + bend / r2 * bs[3][r][c];
+                    if let Some((lambda, g)) = &extra {
+                        v += lambda * g[r] * g[c];
+                    }
+                    if v != 0.0 {
+                        let at = self.pos(gr, gc, k);
+                        self.values[at] += v;
                     }
                 }
             }
@@ -195,7 +191,7 @@ impl Solver {
     pub(super) fn apply_k(&self, x: &[f64], out: &mut [f64]) {
         out.fill(0.0);
         let n = self.n;
-        let strides = self.lattice_strides();
+        let strides = self.lattice.strides;
         let inv_r = 1.0 / self.radius;
         let v3 = |v: &[f64], i: usize| [v[i], v[i + 1], v[i + 2]];
         for d in 0..3 {
