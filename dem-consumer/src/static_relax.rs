@@ -404,7 +404,6 @@ struct Cluster {
 struct Solver {
     lattice: Lattice,
     n: usize,
-    radius: f64,
     rotation: bool,
     kn: f64,
     ks: f64,
@@ -555,7 +554,6 @@ impl Solver {
         Ok(Self {
             lattice: l.clone(),
             n,
-            radius: l.radius_m,
             rotation: dem.effect_set.rotation,
             kn: p.contact.normal_stiffness_n_m,
             ks: p.contact.shear_stiffness_n_m,
@@ -677,7 +675,7 @@ impl Solver {
             }
             let t = scale(
                 [x[6 * p + 3], x[6 * p + 4], x[6 * p + 5]],
-                1.0 / self.radius,
+                1.0 / self.lattice.radius_m,
             );
             self.theta[p] = add(self.theta[p], t);
         }
@@ -695,7 +693,7 @@ impl Solver {
         let q = p + self.lattice.strides[d];
         let e = AXES[d];
         let u = &dem.particles.displacement_m;
-        let r = self.radius;
+        let r = self.lattice.radius_m;
         let intact = dem.bonds.dirs[d].intact[p];
         let code = self.code(d, p, intact);
         let delta = add(
@@ -761,7 +759,7 @@ impl Solver {
 
     /// Net generalised force per DOF in `q` units (force; moment / R).
     fn net_forces(&self, dem: &Dem, r: &mut [f64]) {
-        let rr = self.radius;
+        let rr = self.lattice.radius_m;
         for (p, f) in dem.particles.external_force_n.iter().enumerate() {
             r[6 * p..6 * p + 3].copy_from_slice(f);
             r[6 * p + 3..6 * p + 6].fill(0.0);
@@ -808,7 +806,8 @@ impl Solver {
         let (u, th) = (&dem.particles.displacement_m, &self.theta);
         for p in 0..self.n {
             for k in 0..3 {
-                let w = load[6 * p + k] * u[p][k] + load[6 * p + 3 + k] * self.radius * th[p][k];
+                let w = load[6 * p + k] * u[p][k]
+                    + load[6 * p + 3 + k] * self.lattice.radius_m * th[p][k];
                 e -= w;
                 mag += w.abs();
             }
@@ -968,7 +967,7 @@ impl Solver {
         // A solve that slid a particle out of the linearised packing has
         // no answer to iterate on.
         result
-            .and_then(|()| runaway(dem, self.radius))
+            .and_then(|()| runaway(dem, self.lattice.radius_m))
             .map(|()| (solved, tol <= tight))
     }
 

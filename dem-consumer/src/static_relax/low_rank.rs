@@ -188,7 +188,7 @@ impl Solver {
                 along(bm, cross(e, st.dir), st.across),
             )
         };
-        let r2 = self.radius * self.radius;
+        let r2 = self.lattice.radius_m * self.lattice.radius_m;
         [
             along(bm, e, a),
             s1,

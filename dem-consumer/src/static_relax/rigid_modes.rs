@@ -49,7 +49,7 @@ impl Solver {
             }
             clusters[index[root]].particles.push(p as u32);
         }
-        let i_rot = 0.4 * self.radius * self.radius;
+        let i_rot = 0.4 * self.lattice.radius_m * self.lattice.radius_m;
         let lattice = &dem.lattice;
         clusters.retain(|c| !c.particles.iter().any(|&p| self.held_u[p as usize]));
         for c in &mut clusters {
@@ -99,7 +99,7 @@ impl Solver {
     /// Remove the rigid-body part of a load (`load`) or of the displacement.
     pub(super) fn project(&self, dem: &Dem, r: &mut [f64], theta: Option<&mut [V3]>, load: bool) {
         let lattice = &dem.lattice;
-        let rr = self.radius;
+        let rr = self.lattice.radius_m;
         let i_rot = 0.4 * rr * rr;
         let mut theta = theta;
         for c in &self.clusters {

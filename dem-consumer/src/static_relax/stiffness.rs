@@ -66,7 +66,7 @@ impl Solver {
     pub(super) fn assemble(&mut self, dem: &Dem) {
         self.values.fill(0.0);
         let strides = self.lattice.strides;
-        let r2 = self.radius * self.radius;
+        let r2 = self.lattice.radius_m * self.lattice.radius_m;
         for (d, p) in self.lattice.slots() {
             let code = self.code(d, p, dem.bonds.dirs[d].intact[p]);
             let (a, b, twist, bend) = self.coefficients(code);
@@ -192,7 +192,7 @@ impl Solver {
         out.fill(0.0);
         let n = self.n;
         let strides = self.lattice.strides;
-        let inv_r = 1.0 / self.radius;
+        let inv_r = 1.0 / self.lattice.radius_m;
         let v3 = |v: &[f64], i: usize| [v[i], v[i + 1], v[i + 2]];
         for d in 0..3 {
             let e = AXES[d];
