@@ -32,6 +32,16 @@ impl ContactLaw {
         let o = sub(old, scale(n, dot(old, n)));
         sub(o, scale(v_shear, self.shear_stiffness_n_m * dt))
     }
+
+    /// Elastic energy \[J\] of a closed contact with overlap `overlap` and
+    /// shear force `shear`: `½ K_n U_n² + |F_s|²/(2 K_s)`.
+    pub fn energy_j(&self, overlap: f64, shear: V3) -> f64 {
+        let mut e = 0.5 * self.normal_stiffness_n_m * overlap * overlap;
+        if self.shear_stiffness_n_m > 0.0 {
+            e += 0.5 * dot(shear, shear) / self.shear_stiffness_n_m;
+        }
+        e
+    }
 }
 
 /// Two springs in series.

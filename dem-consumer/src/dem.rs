@@ -15,6 +15,7 @@ use crate::lattice::{AXES, Lattice};
 use crate::material::{BondModel, Material};
 use crate::parallel_bond::ParallelBond;
 use crate::relax::unbalanced_ratio;
+use crate::rigid_body::RigidBodyHold;
 use crate::state::{Bonds, Particles};
 use crate::timestep::{BondSprings, TimeStepBound, critical_time_step};
 use crate::vec3::{V3, add, dot, norm, scale, sub};
@@ -38,6 +39,7 @@ pub struct Dem {
     pub mean_external_force_n: f64,
     intact_contact_bonds: u64,
     intact_parallel_bonds: u64,
+    hold: RigidBodyHold,
     scratch: Scratch,
     threads: usize,
     pool: Option<rayon::ThreadPool>,
@@ -112,12 +114,15 @@ impl Dem {
         };
         let m_eff = mass / 2.0;
         let bond_k = parallel.map_or((0.0, 0.0), |p| (p.normal_n_m, p.shear_n_m));
+        let bond_rotation = parallel.map_or((0.0, 0.0), |p| (p.bending_nm, p.twisting_nm));
         let viscous = if effect_set.viscous {
             ViscousTable::new(
                 material.damping_ratio,
                 m_eff,
                 (contact.normal_stiffness_n_m, contact.shear_stiffness_n_m),
                 bond_k,
+                bond_rotation,
+                inertia / 2.0,
             )
         } else {
             ViscousTable::default()
@@ -126,10 +131,12 @@ impl Dem {
         let springs = BondSprings {
             normal_n_m: contact.normal_stiffness_n_m + bond_k.0,
             shear_n_m: contact.shear_stiffness_n_m + bond_k.1,
-            bending_nm: parallel.map_or(0.0, |p| p.bending_nm),
-            twisting_nm: parallel.map_or(0.0, |p| p.twisting_nm),
+            bending_nm: bond_rotation.0,
+            twisting_nm: bond_rotation.1,
             normal_damping_n_s_m: viscous.normal_n_s_m[stiffest],
             shear_damping_n_s_m: viscous.shear_n_s_m[stiffest],
+            bending_damping_nm_s: viscous.bending_nm_s,
+            twisting_damping_nm_s: viscous.twisting_nm_s,
         };
         let bound = critical_time_step(&lattice, &springs, mass, inertia, effect_set.rotation);
         let dt = material.safety_factor * bound.critical_s;
@@ -164,6 +171,11 @@ impl Dem {
         } else {
             None
         };
+        // A rigid rotation costs no energy with spins, or with nothing that
+        // carries shear (see `rigid_body`).
+        let shear_free = model == MODEL_NONE
+            && (contact.friction == 0.0 || contact.shear_stiffness_n_m == 0.0);
+        let hold_rotation = effect_set.rotation || shear_free;
         let mut effects = Effects::default();
         effects.contacts.enabled = true;
         effects.integration.enabled = true;
@@ -176,6 +188,7 @@ impl Dem {
         effects.snapshots.enabled = material.snapshot_every_frames > 0 || material.snapshot_last;
         Ok(Self {
             breaks: Vec::with_capacity(lattice.bond_count()),
+            hold: RigidBodyHold::new(&lattice, hold_rotation),
             scratch: Scratch::new(&lattice, threads),
             lattice,
             material,
@@ -233,6 +246,7 @@ impl Dem {
             scratch,
             effects,
             pool,
+            hold,
             ..
         } = self;
         let sw = Stopwatch::start();
@@ -242,6 +256,7 @@ impl Dem {
             }
             None => kernel::step(params, fx, particles, bonds, scratch, measure),
         }
+        hold.apply(particles, fx.rotation, params.time_step_s);
         sw.stop_into(&mut effects.contacts);
         self.breaks.clear();
         let sums = kernel::reduce(&self.scratch, &self.lattice, &mut self.breaks);
@@ -321,21 +336,19 @@ impl Dem {
         add(self.lattice.position_m(p), self.particles.displacement_m[p])
     }
 
-    /// Reference centre of the bond in slot `p` of direction `d` plus a displacement.
-    pub fn bond_centre_m(&self, d: usize, p: usize, mean_displacement: V3) -> V3 {
-        let c = add(
-            self.lattice.position_m(p),
-            scale(AXES[d], self.lattice.radius_m),
-        );
-        add(c, mean_displacement)
-    }
-
-    /// Current unit normal of the bond in slot `p` of direction `d`.
-    pub fn bond_normal(&self, d: usize, p: usize) -> V3 {
+    /// Unit normal and overlap `2R − |d|` (positive = compressed) of the
+    /// pair in slot `p` of direction `d` at displacements `displacement_m`.
+    fn pair_geometry(&self, d: usize, p: usize, displacement_m: &[V3]) -> (V3, f64) {
         let q = p + self.lattice.strides[d];
-        let dv = sub(self.position_m(q), self.position_m(p));
-        let l = norm(dv);
-        if l > 0.0 { scale(dv, 1.0 / l) } else { AXES[d] }
+        let du = sub(displacement_m[q], displacement_m[p]);
+        let two_r = 2.0 * self.lattice.radius_m;
+        let mut dv = du;
+        dv[d] += two_r;
+        let len = norm(dv);
+        // 2R − |d| without cancellation: (4R²−|d|²)/(|d|+2R).
+        let overlap = -(2.0 * two_r * du[d] + dot(du, du)) / (len + two_r);
+        let n = if len > 0.0 { scale(dv, 1.0 / len) } else { AXES[d] };
+        (n, overlap)
     }
 
     /// Elastic force of the pair in slot `p` of direction `d` (contact +
@@ -346,16 +359,7 @@ impl Dem {
         if !b.exists[p] {
             return (0.0, 0.0);
         }
-        let q = p + self.lattice.strides[d];
-        let du = sub(
-            self.particles.displacement_m[q],
-            self.particles.displacement_m[p],
-        );
-        let two_r = 2.0 * self.lattice.radius_m;
-        let mut dv = du;
-        dv[d] += two_r;
-        let len = norm(dv);
-        let overlap = -(2.0 * two_r * du[d] + dot(du, du)) / (len + two_r);
+        let (_, overlap) = self.pair_geometry(d, p, &self.particles.displacement_m);
         let bonded = b.intact[p];
         let mut f_n = 0.0;
         let contact_active = overlap > 0.0 || (bonded && self.effect_set.model == MODEL_CONTACT);
@@ -370,6 +374,40 @@ impl Dem {
         }
         let shear = norm(add(b.contact_shear_n[p], b.bond_shear_n[p]));
         (f_n, shear)
+    }
+
+    /// Elastic energy \[J\] stored in every contact and bond, with the
+    /// overlaps taken at `displacement_m` and the shear forces and moments
+    /// the slots hold (the kernel's incremental state after the step whose
+    /// forces were evaluated at those displacements).
+    pub fn elastic_energy_j(&self, displacement_m: &[V3]) -> f64 {
+        let mut e = 0.0;
+        for (d, p) in self.lattice.slots() {
+            let b = &self.bonds.dirs[d];
+            let (n, overlap) = self.pair_geometry(d, p, displacement_m);
+            let bonded = b.intact[p];
+            if overlap > 0.0 || (bonded && self.effect_set.model == MODEL_CONTACT) {
+                e += self.params.contact.energy_j(overlap, b.contact_shear_n[p]);
+            }
+            if bonded
+                && self.effect_set.model == MODEL_PARALLEL
+                && let Some(pb) = self.params.parallel
+            {
+                e += pb.energy_j(overlap, b.bond_shear_n[p], b.bond_moment_nm[p], n);
+            }
+        }
+        e
+    }
+
+    /// Work \[J\] of the current external forces over `displacement_m`
+    /// (dead loads: `Σ F_p · u_p`).
+    pub fn load_work_j(&self, displacement_m: &[V3]) -> f64 {
+        self.particles
+            .external_force_n
+            .iter()
+            .zip(displacement_m)
+            .map(|(&f, &u)| dot(f, u))
+            .sum()
     }
 
     pub fn kernel_threads(&self) -> usize {

@@ -163,6 +163,8 @@ struct Hot {
     pb_shear_dt: f64,
     pb_bend_dt: f64,
     pb_twist_minus_bend_dt: f64,
+    /// Twist minus bending dashpot [N m s].
+    twist_minus_bend_damping: f64,
     #[cfg(target_arch = "x86_64")]
     lanes: Option<pulp::x86::V3>,
 }
@@ -175,6 +177,7 @@ impl Hot {
             pb_shear_dt: pb.shear_n_m * dt,
             pb_bend_dt: pb.bending_nm * dt,
             pb_twist_minus_bend_dt: (pb.twisting_nm - pb.bending_nm) * dt,
+            twist_minus_bend_damping: k.viscous.twisting_nm_s - k.viscous.bending_nm_s,
             r: k.radius_m,
             two_r: 2.0 * k.radius_m,
             dt: k.time_step_s,
@@ -299,6 +302,7 @@ fn slot_forces<const MODEL: u8, const ROT: bool, const VISC: bool>(
     let mut fb_s = [0.0; 3];
     let mut mb = [0.0; 3];
     let mut pb_holds = false;
+    let dw = if ROT { sub(wj, wi) } else { [0.0; 3] };
     if MODEL == MODEL_PARALLEL && bonded {
         let pb = &h.pb;
         // Normal force in total form: the bond was made at zero overlap.
@@ -310,7 +314,6 @@ fn slot_forces<const MODEL: u8, const ROT: bool, const VISC: bool>(
         if ROT {
             // ΔM̄ = −Δt (k̄_n I Δω_s + k̄_s J Δω_n)
             //    = −Δt (k̄_n I Δω + (k̄_s J − k̄_n I)(Δω·n) n).
-            let dw = sub(wj, wi);
             let dwn = dot(dw, n);
             mb = sub(
                 *st.bond_moment,
@@ -346,17 +349,29 @@ fn slot_forces<const MODEL: u8, const ROT: bool, const VISC: bool>(
     };
     let mut normal_total = normal_elastic;
     let mut shear_total = shear_elastic;
+    // Bond moment on the upper particle, with its dashpots.
+    let mut bond_moment = mb;
     if VISC {
         let state = (contact_active as usize) | ((pb_holds as usize) << 1);
         normal_total -= h.viscous.normal_n_s_m[state] * vn;
         shear_total = sub(shear_total, scale(vs, h.viscous.shear_n_s_m[state]));
+        if ROT && pb_holds {
+            let dwn = dot(dw, n);
+            bond_moment = sub(
+                bond_moment,
+                add(
+                    scale(dw, h.viscous.bending_nm_s),
+                    scale(n, h.twist_minus_bend_damping * dwn),
+                ),
+            );
+        }
     }
     let force = add(scale(n, normal_total), shear_total);
     let (moment_lower, moment_upper) = if ROT {
         // The shear force acts at the contact point: −R n × F_s on both
         // balls; the bond moment acts +M̄ on the upper, −M̄ on the lower.
         let t = scale(cross(shear_total, n), h.r);
-        (sub(t, mb), add(t, mb))
+        (sub(t, bond_moment), add(t, bond_moment))
     } else {
         ([0.0; 3], [0.0; 3])
     };

@@ -16,7 +16,10 @@
 //! ([`contact_bond`]), parallel bonds with force and moment
 //! ([`parallel_bond`]), viscous and local damping ([`damping`]), a critical
 //! time step that includes rotation and damping ([`timestep`]). Only the
-//! effects a material names run ([`effects`]); results do not depend on the
+//! effects a material names run ([`effects`]). The aggregate is held
+//! against rigid-body motion, as the static engine holds it
+//! ([`rigid_body`]: dead loads make a free aggregate's rigid rotation
+//! unstable); results do not depend on the
 //! number of threads.
 
 // The engines' module docs explain their private parts to maintainers
@@ -39,6 +42,7 @@ pub mod parallel_bond;
 pub mod progress;
 pub mod relax;
 pub mod replay;
+pub mod rigid_body;
 pub mod state;
 pub mod static_relax;
 pub mod sweep;

@@ -74,6 +74,19 @@ impl ParallelBond {
         (sigma, tau)
     }
 
+    /// Elastic energy \[J\] of the bond's four springs: normal `½ k̄_n A U_n²`,
+    /// shear `|F̄_s|²/(2 k̄_s A)`, bending `|M̄_s|²/(2 k̄_n I)` and twist
+    /// `M̄_n²/(2 k̄_s J)`, with `n` the current bond normal.
+    pub fn energy_j(&self, overlap: f64, shear: V3, moment: V3, n: V3) -> f64 {
+        let m_n = dot(moment, n);
+        let ms_sq = dot(moment, moment) - m_n * m_n;
+        let share = |x: f64, k: f64| if k > 0.0 { 0.5 * x / k } else { 0.0 };
+        0.5 * self.normal_n_m * overlap * overlap
+            + share(dot(shear, shear), self.shear_n_m)
+            + share(ms_sq, self.bending_nm)
+            + share(m_n * m_n, self.twisting_nm)
+    }
+
     /// The crack the state causes, if any, with the stresses `(σ, τ)`:
     /// normal force `f_n`, squared shear force `fs_sq`, twisting moment
     /// `m_n`, squared bending moment `ms_sq`. No root or division unless the

@@ -29,6 +29,9 @@ pub struct BondSprings {
     pub twisting_nm: f64,
     pub normal_damping_n_s_m: f64,
     pub shear_damping_n_s_m: f64,
+    /// Rotational dashpots on the relative spin [N m s].
+    pub bending_damping_nm_s: f64,
+    pub twisting_damping_nm_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -133,6 +136,15 @@ pub fn critical_time_step(
             springs.shear_damping_n_s_m,
             &mut cb,
         );
+        if rotation {
+            btdb(
+                &gm,
+                e,
+                springs.twisting_damping_nm_s,
+                springs.bending_damping_nm_s,
+                &mut cb,
+            );
+        }
         let used = |dof: usize| dof % 6 < ndof;
         for p in 0..n {
             if !lattice.slot_has_bond(d, p) {
@@ -199,6 +211,8 @@ mod tests {
             twisting_nm: 0.0,
             normal_damping_n_s_m: 0.0,
             shear_damping_n_s_m: 0.0,
+            bending_damping_nm_s: 0.0,
+            twisting_damping_nm_s: 0.0,
         };
         let b = critical_time_step(&l, &s, 2.0, 1.0, false);
         assert!((b.omega_sq_max - 3.0).abs() < 1e-12);
@@ -219,6 +233,8 @@ mod tests {
             twisting_nm: 0.0,
             normal_damping_n_s_m: 0.0,
             shear_damping_n_s_m: 0.0,
+            bending_damping_nm_s: 0.0,
+            twisting_damping_nm_s: 0.0,
         };
         let inertia = 0.4 * m * 0.25;
         let t = critical_time_step(&l, &s, m, inertia, false);

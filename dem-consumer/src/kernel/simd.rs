@@ -216,6 +216,19 @@ fn group<const VISC: bool>(
         normal_total = s.sub_f64x4(normal_total, s.mul_f64x4(pick(&t.normal_n_s_m), vn));
         shear_total = sub3(s, shear_total, scale3(s, vs, pick(&t.shear_n_s_m)));
     }
+    let mut bond_moment = mb;
+    if VISC {
+        let damped = sub3(
+            s,
+            mb,
+            add3(
+                s,
+                scale3(s, dw, k(h.viscous.bending_nm_s)),
+                scale3(s, n, s.mul_f64x4(k(h.twist_minus_bend_damping), dwn)),
+            ),
+        );
+        bond_moment = select3(s, bonded, damped, [zero; 3]);
+    }
     let force = add3(s, scale3(s, n, normal_total), shear_total);
     let t = scale3(s, cross3(s, shear_total, n), k(h.r));
 
@@ -231,8 +244,8 @@ fn group<const VISC: bool>(
         select3(s, bonded, mb_on, old_bm),
     );
     store(s, &mut r.slots.force[g.clone()], force);
-    store(s, &mut r.slots.moment_lower[g.clone()], sub3(s, t, mb));
-    store(s, &mut r.slots.moment_upper[g], add3(s, t, mb));
+    store(s, &mut r.slots.moment_lower[g.clone()], sub3(s, t, bond_moment));
+    store(s, &mut r.slots.moment_upper[g], add3(s, t, bond_moment));
     acc.friction += friction;
     true
 }
