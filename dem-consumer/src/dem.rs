@@ -173,8 +173,8 @@ impl Dem {
         };
         // A rigid rotation costs no energy with spins, or with nothing that
         // carries shear (see `rigid_body`).
-        let shear_free = model == MODEL_NONE
-            && (contact.friction == 0.0 || contact.shear_stiffness_n_m == 0.0);
+        let shear_free =
+            model == MODEL_NONE && (contact.friction == 0.0 || contact.shear_stiffness_n_m == 0.0);
         let hold_rotation = effect_set.rotation || shear_free;
         let mut effects = Effects::default();
         effects.contacts.enabled = true;
@@ -347,7 +347,11 @@ impl Dem {
         let len = norm(dv);
         // 2R − |d| without cancellation: (4R²−|d|²)/(|d|+2R).
         let overlap = -(2.0 * two_r * du[d] + dot(du, du)) / (len + two_r);
-        let n = if len > 0.0 { scale(dv, 1.0 / len) } else { AXES[d] };
+        let n = if len > 0.0 {
+            scale(dv, 1.0 / len)
+        } else {
+            AXES[d]
+        };
         (n, overlap)
     }
 

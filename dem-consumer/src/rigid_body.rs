@@ -82,7 +82,7 @@ impl RigidBodyHold {
     /// angular momentum and take `Ω`).
     pub fn apply(&self, particles: &mut Particles, spins: bool, time_step_s: f64) {
         let n = particles.len();
-        if n == 0 || particles.inverse_mass_kg.iter().any(|&m| m == 0.0) {
+        if n == 0 || particles.inverse_mass_kg.contains(&0.0) {
             return;
         }
         let mut mass = 0.0;

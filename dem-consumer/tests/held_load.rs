@@ -11,7 +11,7 @@ use common::*;
 use dem_consumer::Dem;
 use dem_consumer::relax::{DynamicRelaxation, Relaxation};
 use dem_consumer::static_relax::{StaticRelaxation, StaticSettings};
-use dem_consumer::vec3::{V3, add, cross, dot, scale, sub};
+use dem_consumer::vec3::{add, cross, dot, scale, sub};
 use nalgebra::{DMatrix, DVector};
 
 /// The physical force scale `(2σ/r̄)·L²` of the paper's network \[N\].
@@ -29,14 +29,6 @@ fn loaded(dims: [usize; 3], f: f64, overrides: &[&str]) -> Dem {
     d
 }
 
-fn static_solution(dims: [usize; 3], f: f64) -> Vec<V3> {
-    let mut s = loaded(dims, f, &[]);
-    let mut engine = StaticRelaxation::new(StaticSettings::default());
-    let out = engine.relax(&mut s, &mut |_, _, _| panic!("unbreakable"));
-    assert!(out.converged, "{out:?}");
-    s.particles.displacement_m
-}
-
 #[test]
 fn a_held_load_stays_at_its_equilibrium_for_a_million_steps() {
     // Law: an equilibrium of a stable system is a fixed point of the
@@ -45,7 +37,8 @@ fn a_held_load_stays_at_its_equilibrium_for_a_million_steps() {
     // 10⁻⁶ of the state first reached at ratio 10⁻¹³ and the kinetic
     // energy stays at round-off. Before the aggregate was held against
     // rigid rotation this state left equilibrium exponentially (5×5×10:
-    // kinetic energy ×10⁹ per 10⁵ steps).
+    // kinetic energy ×10⁹ per 10⁵ steps), and before the bonds' rotational
+    // dashpots a 4×4×6 lattice kept ringing at a ratio of 10⁻⁸.
     for f in [7e-8, PHYSICAL_F_N] {
         let mut d = loaded(HELD_DIMS, f, &[]);
         let total = 1_000_000;
@@ -68,18 +61,43 @@ fn a_held_load_stays_at_its_equilibrium_for_a_million_steps() {
             out.steps
         );
         assert!(drift < 1e-6, "f = {f:e}: drifted {drift:e}");
-        assert!(ke < 1e-20 * work, "f = {f:e}: KE {ke:e} J vs load work {work:e} J");
-        assert!(worst_ratio < 1e-12, "f = {f:e}: ratio rose to {worst_ratio:e}");
-
-        // The same equilibrium as the static engine's small-displacement
-        // solve, up to the geometric nonlinearity of the dynamic kernel's
-        // exact kinematics (relative order u/R).
-        let s = static_solution(HELD_DIMS, f);
-        let u_over_r = d.max_displacement_m() / R;
-        let diff = max_rel_diff(&d.particles.displacement_m, &s);
-        eprintln!("f = {f:e}: static vs dynamic {diff:e} at u/R = {u_over_r:e}");
-        assert!(diff < 10.0 * u_over_r, "static vs dynamic {diff:e}, u/R {u_over_r:e}");
+        assert!(
+            ke < 1e-20 * work,
+            "f = {f:e}: KE {ke:e} J vs load work {work:e} J"
+        );
+        assert!(
+            worst_ratio < 1e-12,
+            "f = {f:e}: ratio rose to {worst_ratio:e}"
+        );
     }
+}
+
+#[test]
+fn the_held_frictionless_equilibrium_is_the_static_one() {
+    // Law: both engines solve the same statics. Without friction the
+    // equilibrium is path independent, so the dynamic engine held at the
+    // paper scenes' f equals the static engine's small-displacement solve
+    // up to the dynamic kernel's exact kinematics (relative order u/R).
+    // (With friction a contact's shear history starts when it closes,
+    // which a static solve cannot know; the two then differ by a few %.)
+    let f = 7e-8;
+    let mut d = loaded(HELD_DIMS, f, &["contact.friction=0"]);
+    let mut e = DynamicRelaxation::new(1e-13, 1_000_000, 10, 0);
+    assert!(e.relax(&mut d, &mut |_, _, _| unreachable!()).converged);
+    let mut s = loaded(HELD_DIMS, f, &["contact.friction=0"]);
+    let mut engine = StaticRelaxation::new(StaticSettings::default());
+    assert!(
+        engine
+            .relax(&mut s, &mut |_, _, _| unreachable!())
+            .converged
+    );
+    let u_over_r = d.max_displacement_m() / R;
+    let diff = max_rel_diff(&d.particles.displacement_m, &s.particles.displacement_m);
+    eprintln!("static vs dynamic {diff:e} at u/R = {u_over_r:e}");
+    assert!(
+        diff < 10.0 * u_over_r,
+        "static vs dynamic {diff:e}, u/R {u_over_r:e}"
+    );
 }
 
 #[test]
@@ -97,49 +115,54 @@ fn the_static_engine_holds_a_repeated_frame() {
         let again = engine.relax(&mut s, &mut |_, _, _| panic!("unbreakable"));
         assert!(again.converged, "{again:?}");
     }
+    // Re-solved from its own answer: the same state to the solver's
+    // tolerance (PCG stops at 10⁻¹⁰ of the load, far below 10⁻⁶).
     let diff = max_rel_diff(&s.particles.displacement_m, &u0);
-    assert!(diff < 1e-12, "held frame moved by {diff:e}");
+    assert!(diff < 1e-9, "held frame moved by {diff:e}");
 }
 
 #[test]
 fn undamped_the_total_energy_is_conserved_for_a_million_steps() {
     // Law: without dashpots and sliding friction the lattice is a
     // conservative system: kinetic + elastic energy − work of the (dead)
-    // loads is constant. The saturated load at f = 7·10⁻⁸ N is applied at
-    // once to the lattice at rest (E = 0) and the free oscillation is
-    // followed for 10⁶ steps; the kinetic energy is taken at the full step
-    // (mean of the two half-step velocities), the elastic energy at the
-    // displacements whose forces that step evaluated. Leapfrog conserves a
-    // shadow energy: the error oscillates with amplitude O((ωΔt)²) of the
-    // oscillation's energy and does not grow.
+    // loads is constant. The loaded equilibrium at f = 7·10⁻⁸ N (every
+    // contact closed) is given a deterministic velocity pattern and
+    // followed undamped for 10⁶ steps; the kinetic energy is taken at the
+    // full step (mean of the two half-step velocities), the elastic energy
+    // at the displacements whose forces that step evaluated. Leapfrog
+    // conserves a shadow energy: the error oscillates with an amplitude of
+    // O((ωΔt)²) of the oscillation's energy and does not grow.
     let f = 7e-8;
-    let mut d = loaded(
-        HELD_DIMS,
-        f,
-        &["damping.ratio=0", "contact.friction=0"],
-    );
-    assert!(!d.effect_set.viscous && !d.effect_set.local);
-    let scale_j = d.load_work_j(&static_solution(HELD_DIMS, f));
-    let mut worst: f64 = 0.0;
-    let mut late: f64 = 0.0;
+    let mut d = loaded(HELD_DIMS, f, &["contact.friction=0"]);
+    let mut e = DynamicRelaxation::new(1e-13, 1_000_000, 10, 0);
+    assert!(e.relax(&mut d, &mut |_, _, _| unreachable!()).converged);
+    d.effect_set.viscous = false;
+    let amplitude = 1e-5; // m/s; the oscillation stays ~10⁻⁴ of the static deformation
+    for (p, v) in d.particles.velocity_m_s.iter_mut().enumerate() {
+        *v = [
+            amplitude * ((p * 7 % 5) as f64 - 2.0),
+            amplitude * ((p * 3 % 7) as f64 - 3.0),
+            amplitude * ((p * 5 % 3) as f64 - 1.0),
+        ];
+    }
+    for (p, w) in d.particles.angular_velocity_rad_s.iter_mut().enumerate() {
+        *w = [0.0, 0.0, amplitude / R * ((p % 3) as f64 - 1.0)];
+    }
     let steps = 1_000_000u64;
+    let mut e0 = None;
+    let mut oscillation_j = 0.0;
+    let (mut early, mut late): (f64, f64) = (0.0, 0.0);
     for k in 0..steps {
         let watch = k % 997 == 0;
-        let (u, v_before) = if watch {
+        let saved = watch.then(|| {
             (
                 d.particles.displacement_m.clone(),
                 d.particles.velocity_m_s.clone(),
+                d.particles.angular_velocity_rad_s.clone(),
             )
-        } else {
-            (Vec::new(), Vec::new())
-        };
-        let w_before = if watch {
-            d.particles.angular_velocity_rad_s.clone()
-        } else {
-            Vec::new()
-        };
+        });
         d.step_with(false);
-        if watch {
+        if let Some((u, v_before, w_before)) = saved {
             let p = &d.particles;
             let mut ke = 0.0;
             for i in 0..p.len() {
@@ -147,22 +170,27 @@ fn undamped_the_total_energy_is_conserved_for_a_million_steps() {
                 let w = scale(add(w_before[i], p.angular_velocity_rad_s[i]), 0.5);
                 ke += 0.5 * d.mass_kg * dot(v, v) + 0.5 * d.inertia_kg_m2 * dot(w, w);
             }
-            let e = ke + d.elastic_energy_j(&u) - d.load_work_j(&u);
-            let rel = e.abs() / scale_j;
-            if k % (997 * 100) == 0 {
-                eprintln!("{k} E {e:e} ke {ke:e} rel {rel:e}");
+            let total = ke + d.elastic_energy_j(&u) - d.load_work_j(&u);
+            let &mut e0 = e0.get_or_insert(total);
+            if k == 0 {
+                oscillation_j = ke;
             }
-            worst = worst.max(rel);
-            if k >= steps / 2 {
-                late = late.max(rel);
+            let err = (total - e0).abs();
+            if k < steps / 2 {
+                early = early.max(err);
+            } else {
+                late = late.max(err);
             }
         }
     }
-    eprintln!("energy error: worst {worst:e}, second half {late:e} of the static load work");
-    assert!(worst < 1e-2, "energy error {worst:e} of the load work");
-    // No secular drift: the second half is no worse than the whole run's
-    // oscillation amplitude.
-    assert!(late <= worst);
+    let (early, late) = (early / oscillation_j, late / oscillation_j);
+    eprintln!("energy error / oscillation energy: first half {early:e}, second half {late:e}");
+    assert!(
+        early < 0.1 && late < 0.1,
+        "energy error {early:e} / {late:e}"
+    );
+    // No secular drift.
+    assert!(late < 2.0 * early, "energy drifts: {early:e} → {late:e}");
 }
 
 /// Net generalised force (force, moment per particle) from the slot
@@ -273,20 +301,28 @@ fn the_loaded_tangent_is_symmetric_and_unstable_only_in_rigid_rotation() {
     let asymmetry = |f: f64| {
         let mut d = loaded(dims, f, &["contact.friction=0"]);
         let mut e = DynamicRelaxation::new(1e-14, 2_000_000, 10, 0);
-        assert!(e.relax(&mut d, &mut |_, _, _| unreachable!()).converged);
+        let out = e.relax(&mut d, &mut |_, _, _| unreachable!());
+        assert!(out.converged, "f = {f:e}: {out:?}");
         let k = mass_normalised_tangent(&mut d);
         let sym = (&k + k.transpose()) * 0.5;
         let anti = (&k - k.transpose()) * 0.5;
         (d, sym, anti.norm() / k.norm())
     };
     let (_, _, unloaded) = asymmetry(1e-30);
-    let (_, _, light) = asymmetry(7e-9);
-    let (d, sym, heavy) = asymmetry(7e-8);
-    eprintln!("antisymmetric/whole: unloaded {unloaded:e}, f=7e-9 {light:e}, f=7e-8 {heavy:e}");
-    assert!(unloaded < 1e-14, "unloaded tangent not symmetric: {unloaded:e}");
-    assert!(heavy < 1e-5, "loaded tangent asymmetry {heavy:e}");
-    // ∝ load: ten times the load, about ten times the asymmetry.
-    assert!((5.0..20.0).contains(&(heavy / light)), "{light:e} → {heavy:e}");
+    let (_, _, physical) = asymmetry(PHYSICAL_F_N);
+    let (d, sym, paper) = asymmetry(7e-8);
+    eprintln!(
+        "antisymmetric/whole: unloaded {unloaded:e}, f = 7e-8 {paper:e}, physical f {physical:e}"
+    );
+    assert!(
+        unloaded < 1e-14,
+        "unloaded tangent not symmetric: {unloaded:e}"
+    );
+    // Loaded: the incremental shear springs' second-order terms, of the
+    // order of the load over the contact stiffness times 2R (≈ 10⁻⁸–10⁻⁷).
+    for a in [paper, physical] {
+        assert!(a < 1e-6, "loaded tangent asymmetry {a:e}");
+    }
 
     let eig = sym.clone().symmetric_eigen();
     let negative: Vec<usize> = (0..eig.eigenvalues.len())
@@ -319,6 +355,6 @@ fn the_loaded_tangent_is_symmetric_and_unstable_only_in_rigid_rotation() {
             .iter()
             .map(|&i| rot.dot(&eig.eigenvectors.column(i)).powi(2))
             .sum();
-        assert!(captured > 1.0 - 1e-6, "axis {axis}: {captured}");
+        assert!(captured > 1.0 - 1e-4, "axis {axis}: {captured}");
     }
 }

@@ -9,13 +9,7 @@ use tests::bins::workspace_root;
 use tests::synthetic::{frame, header, index, inward_surface_forces};
 
 fn alumina(overrides: &[&str]) -> dem_consumer::MaterialSource {
-    let mut m =
-        dem_consumer::MaterialSource::read(&workspace_root().join("materials/stiff-alumina.toml"))
-            .unwrap();
-    for o in overrides {
-        m.set(o).unwrap_or_else(|e| panic!("{o}: {e}"));
-    }
-    m
+    shipped_material("stiff-alumina.toml", overrides)
 }
 
 /// Both relaxation engines: each mechanics hard case runs under each.
@@ -205,6 +199,71 @@ fn a_pull_at_exactly_the_strength_is_decided_deterministically() {
             ..b.summary
         }
     );
+}
+
+fn shipped_material(file: &str, overrides: &[&str]) -> dem_consumer::MaterialSource {
+    let mut m =
+        dem_consumer::MaterialSource::read(&workspace_root().join("materials").join(file)).unwrap();
+    for o in overrides {
+        m.set(o).unwrap_or_else(|e| panic!("{o}: {e}"));
+    }
+    m
+}
+
+#[test]
+fn a_held_load_stays_at_equilibrium_for_every_shipped_material_and_engine() {
+    // Law: an equilibrium is a fixed point. The saturated pattern held for
+    // three frames of 10⁵ steps each (a tolerance no frame can reach) on
+    // unbreakable bonds: every frame reports the first frame's state (max
+    // displacement to 10⁻⁶), the dynamic ratio stays at round-off and the
+    // kinetic energy does not grow. Table 1 at the paper scenes' f and at
+    // the physical f; Table 4 at a load that deforms it by ~10⁻³ R.
+    let physical = 2.0 * 0.07275 / 103e-9 * 500e-9 * 500e-9;
+    let cases: [(&str, &str, f64); 3] = [
+        ("stiff-alumina.toml", "bond.strength_pa=1e30", 7e-8),
+        ("stiff-alumina.toml", "bond.strength_pa=1e30", physical),
+        ("soft-gel.toml", "bond.strength_over_force_scale=1e9", 1e-9),
+    ];
+    let lattice = [4, 4, 5];
+    for (file, unbreakable, f) in cases {
+        for engine in ENGINES {
+            let m = shipped_material(
+                file,
+                &[
+                    unbreakable,
+                    engine,
+                    "relaxation.tolerance=1e-30",
+                    "relaxation.max_steps=100000",
+                ],
+            );
+            let load = inward_surface_forces(lattice, f);
+            let msgs = vec![
+                Message::Header(header(lattice, f)),
+                frame(0, load.clone()),
+                frame(1, load.clone()),
+                frame(2, load),
+            ];
+            let run = replay(&m, msgs);
+            assert_finite(&run);
+            assert_eq!(run.breaks, 0, "{file} {engine} f={f:e}");
+            let first = &run.reports[0];
+            for r in &run.reports[1..] {
+                let moved = (r.max_displacement_m - first.max_displacement_m).abs()
+                    / first.max_displacement_m;
+                assert!(
+                    moved < 1e-6,
+                    "{file} {engine} f={f:e}: moved {moved:e}: {r:?}"
+                );
+                assert!(
+                    r.kinetic_energy_j <= first.kinetic_energy_j.max(1e-40),
+                    "{file} {engine} f={f:e}: kinetic energy grew: {r:?}"
+                );
+                if let protocol::Balance::UnbalancedRatio(x) = r.balance {
+                    assert!(x < 1e-10, "{file} {engine} f={f:e}: ratio {x:e}");
+                }
+            }
+        }
+    }
 }
 
 #[test]

@@ -244,7 +244,11 @@ fn group<const VISC: bool>(
         select3(s, bonded, mb_on, old_bm),
     );
     store(s, &mut r.slots.force[g.clone()], force);
-    store(s, &mut r.slots.moment_lower[g.clone()], sub3(s, t, bond_moment));
+    store(
+        s,
+        &mut r.slots.moment_lower[g.clone()],
+        sub3(s, t, bond_moment),
+    );
     store(s, &mut r.slots.moment_upper[g], add3(s, t, bond_moment));
     acc.friction += friction;
     true
