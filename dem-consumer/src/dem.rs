@@ -338,7 +338,7 @@ impl Dem {
 
     /// Unit normal and overlap `2R − |d|` (positive = compressed) of the
     /// pair in slot `p` of direction `d` at displacements `displacement_m`.
-    pub(crate) fn pair_geometry(&self, d: usize, p: usize, displacement_m: &[V3]) -> (V3, f64) {
+    fn pair_geometry(&self, d: usize, p: usize, displacement_m: &[V3]) -> (V3, f64) {
         let q = p + self.lattice.strides[d];
         let du = sub(displacement_m[q], displacement_m[p]);
         let two_r = 2.0 * self.lattice.radius_m;
@@ -374,23 +374,10 @@ impl Dem {
             && self.effect_set.model == MODEL_PARALLEL
             && let Some(pb) = self.params.parallel
         {
-            f_n += pb.normal_n_m * (overlap - b.bond_rest_overlap_m[p]);
+            f_n += pb.normal_n_m * overlap;
         }
         let shear = norm(add(b.contact_shear_n[p], b.bond_shear_n[p]));
         (f_n, shear)
-    }
-
-    /// Peak tensile and shear stress `(σ, τ)` [Pa] in the parallel bond of
-    /// slot `p` of direction `d` (`None` without an intact parallel bond).
-    pub fn bond_stresses_pa(&self, d: usize, p: usize) -> Option<(f64, f64)> {
-        let b = &self.bonds.dirs[d];
-        let pb = self.params.parallel?;
-        if self.effect_set.model != MODEL_PARALLEL || !b.exists[p] || !b.intact[p] {
-            return None;
-        }
-        let (n, overlap) = self.pair_geometry(d, p, &self.particles.displacement_m);
-        let f_n = pb.normal_n_m * (overlap - b.bond_rest_overlap_m[p]);
-        Some(pb.stresses(f_n, b.bond_shear_n[p], b.bond_moment_nm[p], n))
     }
 
     /// Elastic energy \[J\] stored in every contact and bond, with the
@@ -410,8 +397,7 @@ impl Dem {
                 && self.effect_set.model == MODEL_PARALLEL
                 && let Some(pb) = self.params.parallel
             {
-                let stretch = overlap - b.bond_rest_overlap_m[p];
-                e += pb.energy_j(stretch, b.bond_shear_n[p], b.bond_moment_nm[p], n);
+                e += pb.energy_j(overlap, b.bond_shear_n[p], b.bond_moment_nm[p], n);
             }
         }
         e

@@ -142,8 +142,6 @@ struct SlotOut {
 /// Mutable state of one slot.
 struct SlotState<'a> {
     intact: &'a mut bool,
-    /// Overlap at which the parallel bond was made \[m\].
-    bond_rest: f64,
     contact_shear: &'a mut V3,
     bond_shear: &'a mut V3,
     bond_moment: &'a mut V3,
@@ -307,8 +305,8 @@ fn slot_forces<const MODEL: u8, const ROT: bool, const VISC: bool>(
     let dw = if ROT { sub(wj, wi) } else { [0.0; 3] };
     if MODEL == MODEL_PARALLEL && bonded {
         let pb = &h.pb;
-        // Normal force in total form from the overlap the bond was made at.
-        fb_n = pb.normal_n_m * (overlap - st.bond_rest);
+        // Normal force in total form: the bond was made at zero overlap.
+        fb_n = pb.normal_n_m * overlap;
         let old = *st.bond_shear;
         fb_s = sub(sub(old, scale(n, dot(old, n))), scale(vs, h.pb_shear_dt));
         let mut m_n = 0.0;
@@ -393,7 +391,6 @@ fn slot_forces<const MODEL: u8, const ROT: bool, const VISC: bool>(
 /// A direction's slot arrays over a slot range.
 struct DirMut<'a> {
     intact: &'a mut [bool],
-    bond_rest: &'a [f64],
     contact_shear: &'a mut [V3],
     bond_shear: &'a mut [V3],
     bond_moment: &'a mut [V3],
@@ -406,7 +403,6 @@ impl<'a> DirMut<'a> {
     fn of(b: &'a mut BondDir) -> Self {
         Self {
             intact: &mut b.intact,
-            bond_rest: &b.bond_rest_overlap_m,
             contact_shear: &mut b.contact_shear_n,
             bond_shear: &mut b.bond_shear_n,
             bond_moment: &mut b.bond_moment_nm,
@@ -418,7 +414,6 @@ impl<'a> DirMut<'a> {
 
     fn split(self, at: usize) -> (Self, Self) {
         let (a0, a1) = self.intact.split_at_mut(at);
-        let (r0, r1) = self.bond_rest.split_at(at);
         let (b0, b1) = self.contact_shear.split_at_mut(at);
         let (c0, c1) = self.bond_shear.split_at_mut(at);
         let (d0, d1) = self.bond_moment.split_at_mut(at);
@@ -428,7 +423,6 @@ impl<'a> DirMut<'a> {
         (
             Self {
                 intact: a0,
-                bond_rest: r0,
                 contact_shear: b0,
                 bond_shear: c0,
                 bond_moment: d0,
@@ -438,7 +432,6 @@ impl<'a> DirMut<'a> {
             },
             Self {
                 intact: a1,
-                bond_rest: r1,
                 contact_shear: b1,
                 bond_shear: c1,
                 bond_moment: d1,
@@ -454,7 +447,6 @@ impl<'a> DirMut<'a> {
     fn range(&mut self, lo: usize, n: usize) -> DirMut<'_> {
         DirMut {
             intact: &mut self.intact[lo..lo + n],
-            bond_rest: &self.bond_rest[lo..lo + n],
             contact_shear: &mut self.contact_shear[lo..lo + n],
             bond_shear: &mut self.bond_shear[lo..lo + n],
             bond_moment: &mut self.bond_moment[lo..lo + n],
@@ -468,7 +460,6 @@ impl<'a> DirMut<'a> {
     fn state(&mut self, s: usize) -> SlotState<'_> {
         SlotState {
             intact: &mut self.intact[s],
-            bond_rest: self.bond_rest[s],
             contact_shear: &mut self.contact_shear[s],
             bond_shear: &mut self.bond_shear[s],
             bond_moment: &mut self.bond_moment[s],

@@ -26,7 +26,6 @@
 // (`cargo doc --document-private-items`); links to them are intended.
 #![allow(rustdoc::private_intra_doc_links)]
 
-pub mod bond_creation;
 pub mod cli;
 pub mod contact;
 pub mod contact_bond;

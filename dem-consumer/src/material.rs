@@ -113,19 +113,6 @@ pub enum BondModelKind {
     Parallel,
 }
 
-/// How the bonds start (`bond.created`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum BondCreation {
-    /// Made in the touching lattice before any load, at zero force.
-    #[default]
-    Unloaded,
-    /// Made stress-free in the equilibrium of the first frame under
-    /// contacts and capillary forces alone (PFC's bonds created in the
-    /// packed, loaded state; see `bond_creation`). Parallel bonds only.
-    SaturatedEquilibrium,
-}
-
 /// Bond parameters. A flat table (not a tagged enum) so that a key that the
 /// chosen model does not use is named in a clear error.
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -133,8 +120,6 @@ pub enum BondCreation {
 pub struct BondSpec {
     #[serde(default)]
     pub model: BondModelKind,
-    #[serde(default)]
-    pub created: BondCreation,
     // Parallel bond.
     pub normal_stiffness_n_m3: Option<f64>,
     pub shear_stiffness_n_m3: Option<f64>,
@@ -276,7 +261,6 @@ pub struct Material {
     pub damping_ratio: f64,
     pub local_damping: f64,
     pub bond: BondModel,
-    pub bond_created: BondCreation,
     pub rotation: bool,
     pub tolerance: f64,
     pub max_steps: u64,
@@ -594,21 +578,6 @@ fn resolve(
         }
     };
     let r = &f.relaxation;
-    if b.created == BondCreation::SaturatedEquilibrium {
-        if !bond.carries_moments() {
-            return Err(err(
-                "bond.created = \"saturated_equilibrium\" needs bond.model = \"parallel\""
-                    .into(),
-            ));
-        }
-        if r.engine == EngineKind::Static {
-            return Err(err(
-                "bond.created = \"saturated_equilibrium\" is not available with \
-                 relaxation.engine = \"static\" (dynamic engine only)"
-                    .into(),
-            ));
-        }
-    }
     non_negative(path, "relaxation.tolerance", r.tolerance)?;
     if r.max_steps == 0 {
         return Err(err("relaxation.max_steps must be at least 1".into()));
@@ -641,7 +610,6 @@ fn resolve(
         damping_ratio: f.damping.ratio,
         local_damping: alpha,
         bond,
-        bond_created: b.created,
         rotation: f.effects.rotation.unwrap_or(bond.carries_moments()),
         tolerance: r.tolerance,
         max_steps: r.max_steps,

@@ -74,8 +74,7 @@ impl ParallelBond {
         (sigma, tau)
     }
 
-    /// Elastic energy \[J\] of the bond's four springs: normal `½ k̄_n A U_n²`
-    /// (`U_n` the overlap beyond the one the bond was made at),
+    /// Elastic energy \[J\] of the bond's four springs: normal `½ k̄_n A U_n²`,
     /// shear `|F̄_s|²/(2 k̄_s A)`, bending `|M̄_s|²/(2 k̄_n I)` and twist
     /// `M̄_n²/(2 k̄_s J)`, with `n` the current bond normal.
     pub fn energy_j(&self, overlap: f64, shear: V3, moment: V3, n: V3) -> f64 {

@@ -22,8 +22,8 @@ use crate::dem::Dem;
 use crate::error::DemError;
 use crate::frame::{apply, lattice_from_header};
 use crate::kernel::BreakEvent;
-use crate::material::{BondCreation, BondModel, MaterialSource};
-use crate::relax::{Engine, RelaxOutcome, Relaxation};
+use crate::material::{BondModel, MaterialSource};
+use crate::relax::{Engine, Relaxation};
 
 /// Status of a run that processed its whole input.
 pub const COMPLETE: &str = "complete";
@@ -195,27 +195,6 @@ impl Running {
         }
         apply(f, &mut self.dem.particles.external_force_n)?;
         self.dem.external_forces_changed();
-        let mut creation_steps = 0;
-        if self.frames == 0 && self.dem.material.bond_created == BondCreation::SaturatedEquilibrium
-        {
-            let made = self.dem.create_bonds_in_equilibrium();
-            if made.interrupted {
-                return Err(DemError::Interrupted(f.seq));
-            }
-            if !made.converged {
-                return Err(DemError::BadFrame {
-                    frame: f.seq,
-                    reason: format!(
-                        "bonds cannot be created in the saturated equilibrium: with contacts \
-                         only the frame reached a ratio of {:e} in {} steps (needs {:e})",
-                        made.balance.value(),
-                        made.steps,
-                        crate::bond_creation::CREATION_TOLERANCE
-                    ),
-                });
-            }
-            creation_steps = made.steps;
-        }
         let lattice = self.dem.lattice.clone();
         let radius = lattice.radius_m;
         let (first, second) = (&mut self.first, &mut self.second);
@@ -274,10 +253,6 @@ impl Running {
                 ),
             });
         }
-        let out = RelaxOutcome {
-            steps: out.steps + creation_steps,
-            ..out
-        };
         self.frames += 1;
         self.steps += out.steps;
         self.last_seq = Some(f.seq);

@@ -54,9 +54,6 @@ pub struct BondDir {
     pub exists: Vec<bool>,
     /// A contact or parallel bond is still intact (always false for bond model `none`).
     pub intact: Vec<bool>,
-    /// Overlap at which the parallel bond was made \[m\] (0: in the
-    /// touching lattice; see `bond_creation`).
-    pub bond_rest_overlap_m: Vec<f64>,
     /// Incremental contact shear force on the upper particle \[N\].
     pub contact_shear_n: Vec<V3>,
     /// Parallel-bond shear force on the upper particle \[N\].
@@ -90,7 +87,6 @@ impl Bonds {
             BondDir {
                 exists,
                 intact,
-                bond_rest_overlap_m: vec![0.0; n],
                 contact_shear_n: vec![[0.0; 3]; n],
                 bond_shear_n: vec![[0.0; 3]; n],
                 bond_moment_nm: vec![[0.0; 3]; n],

@@ -135,8 +135,7 @@ fn group<const VISC: bool>(
         )
     };
     let pb = &h.pb;
-    let rest = load1(&r.slots.bond_rest[g.clone()]);
-    let fb_n_on = s.mul_f64x4(k(pb.normal_n_m), s.sub_f64x4(overlap, rest));
+    let fb_n_on = s.mul_f64x4(k(pb.normal_n_m), overlap);
     let old_bs = load(s, &r.slots.bond_shear[g.clone()]);
     let fb_s_on = sub3(
         s,
@@ -266,13 +265,6 @@ fn mask_bits(s: Avx2, m: m64x4) -> i32 {
 #[inline(always)]
 fn neg(s: Avx2, a: f64x4) -> f64x4 {
     s.xor_f64x4(a, s.splat_f64x4(-0.0))
-}
-
-/// Four consecutive scalars as one lane vector.
-#[inline(always)]
-fn load1(v: &[f64]) -> f64x4 {
-    let a: [f64; 4] = v[..4].try_into().expect("four lanes");
-    cast(a)
 }
 
 /// Four consecutive vectors `[a, b, c, d]` as lanes `[x, y, z]`.
