@@ -188,7 +188,7 @@ impl Dem {
         effects.snapshots.enabled = material.snapshot_every_frames > 0 || material.snapshot_last;
         Ok(Self {
             breaks: Vec::with_capacity(lattice.bond_count()),
-            hold: RigidBodyHold::new(&lattice, hold_rotation),
+            hold: RigidBodyHold::new(&lattice, hold_rotation, mass, inertia),
             scratch: Scratch::new(&lattice, threads),
             lattice,
             material,
@@ -256,7 +256,7 @@ impl Dem {
             }
             None => kernel::step(params, fx, particles, bonds, scratch, measure),
         }
-        hold.apply(particles, fx.rotation, params.time_step_s);
+        hold.after_step(particles, fx.rotation);
         sw.stop_into(&mut effects.contacts);
         self.breaks.clear();
         let sums = kernel::reduce(&self.scratch, &self.lattice, &mut self.breaks);

@@ -26,15 +26,19 @@
 //! lattice frame: the static engine removes each cluster's rigid-body part
 //! from the load and from the displacement. The dynamic engine makes the
 //! same statement with a support that holds the aggregate's rigid-body
-//! motion: after every step the mass-weighted rigid-body velocity — the
-//! `(V, Ω)` that carries the aggregate's linear momentum and its angular
-//! momentum about the current centroid (orbital plus, when rotation is
-//! integrated, spin) — is subtracted from every particle. The support's
-//! reaction is the mean of the load's resultant force and moment (zero
-//! when the load is self-equilibrated, as Eq. 11's always is) and does no
-//! work on the deformation; relative motion is untouched, and the
-//! aggregate neither drifts nor turns. A lattice with a fixed particle
-//! (tests only) is already supported and is left alone.
+//! motion: every [`HOLD_INTERVAL`] steps the mass-weighted rigid-body part
+//! of the displacement (translation and small rotation about the reference
+//! centroid) and of the velocity (the `(V, Ω)` that carries the linear and
+//! the angular momentum, spins included when they are integrated) is
+//! removed from every particle. Both are projections on the reference
+//! configuration's rigid modes, as in the static engine. The support's
+//! reaction is the mean of the load's resultant force and moment (zero for
+//! every frame of Eq. 11) and does no work on the deformation; relative
+//! motion is untouched. Between two holds a rigid rotation grows by
+//! `(λ·16Δt)² ≈ 6·10⁻⁶` of itself at most, so holding every step buys
+//! nothing, while its serial pass cost 15–20 % of a one-thread step and
+//! most of the two-thread speed-up (kernel benchmark). A lattice with a
+//! fixed particle (tests only) is already supported and is left alone.
 //!
 //! Without integrated spins a rigid rotation slips every contact and bond,
 //! so the shear springs resist it (their force pairs carry a net moment
@@ -43,8 +47,8 @@
 //! is held too when nothing can resist it — no bonds and no shear at the
 //! contacts (frictionless or zero shear stiffness).
 //!
-//! The sums run serially in particle order after the kernel pass, so the
-//! result does not depend on the thread count.
+//! The sums run serially in particle order, so the result does not depend
+//! on the thread count.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -52,79 +56,106 @@ use crate::lattice::Lattice;
 use crate::state::Particles;
 use crate::vec3::{V3, add, cross, scale, sub};
 
-/// The aggregate's rigid-body velocity removal (see the module docs).
+/// Steps between two removals of the rigid-body motion.
+pub const HOLD_INTERVAL: u64 = 16;
+
+/// The aggregate's rigid-body motion removal (see the module docs).
 #[derive(Debug, Clone)]
 pub struct RigidBodyHold {
     /// Reference positions relative to the reference centroid \[m\].
     reference_m: Vec<V3>,
     /// Hold the rigid rotation too (see the module docs).
     rotation: bool,
+    /// Pseudo-inverse of the orbital inertia tensor per unit particle mass
+    /// `Σ (|r|² 1 − r rᵀ)` \[1/m²\], and of the same plus the spins'
+    /// `n I_p/m` (velocities when spins are integrated).
+    orbital_inv: Matrix3<f64>,
+    with_spins_inv: Matrix3<f64>,
+    /// `I_p / m` of one particle \[m²\].
+    spin_per_mass_m2: f64,
+    steps: u64,
 }
 
 impl RigidBodyHold {
-    /// `rotation` = hold the rigid rotation as well as the translation.
-    pub fn new(lattice: &Lattice, rotation: bool) -> Self {
+    /// `rotation` = hold the rigid rotation as well as the translation;
+    /// `mass_kg`, `inertia_kg_m2` of one particle.
+    pub fn new(lattice: &Lattice, rotation: bool, mass_kg: f64, inertia_kg_m2: f64) -> Self {
         let n = lattice.particle_count;
         let mut c = [0.0; 3];
         for p in 0..n {
             c = add(c, lattice.position_m(p));
         }
         let c = scale(c, 1.0 / n.max(1) as f64);
+        let reference_m: Vec<V3> = (0..n).map(|p| sub(lattice.position_m(p), c)).collect();
+        let mut orbital = Matrix3::zeros();
+        for &r in &reference_m {
+            let rv = Vector3::from(r);
+            orbital += Matrix3::identity() * rv.norm_squared() - rv * rv.transpose();
+        }
+        let spin_per_mass_m2 = inertia_kg_m2 / mass_kg;
+        let with_spins = orbital + Matrix3::identity() * (n as f64 * spin_per_mass_m2);
         Self {
-            reference_m: (0..n).map(|p| sub(lattice.position_m(p), c)).collect(),
+            reference_m,
             rotation,
+            orbital_inv: pseudo_inverse(&orbital),
+            with_spins_inv: pseudo_inverse(&with_spins),
+            spin_per_mass_m2,
+            steps: 0,
         }
     }
 
-    /// Subtract the rigid-body velocity from `particles` after a step of
-    /// `time_step_s`, and its share of that step's displacement update (as
-    /// if removed before it); `spins` = spins are integrated (they carry
-    /// angular momentum and take `Ω`).
-    pub fn apply(&self, particles: &mut Particles, spins: bool, time_step_s: f64) {
+    /// Count a step; every [`HOLD_INTERVAL`]-th one removes the rigid-body
+    /// motion. `spins` = spins are integrated (they carry angular momentum
+    /// and take `Ω`).
+    pub fn after_step(&mut self, particles: &mut Particles, spins: bool) {
+        self.steps += 1;
+        if self.steps.is_multiple_of(HOLD_INTERVAL) {
+            self.remove(particles, spins);
+        }
+    }
+
+    /// Remove the mass-weighted rigid-body part of the displacement and of
+    /// the velocity (equal particle masses, as every lattice has).
+    pub fn remove(&self, particles: &mut Particles, spins: bool) {
         let n = particles.len();
         if n == 0 || particles.inverse_mass_kg.contains(&0.0) {
             return;
         }
-        let mut mass = 0.0;
-        let mut moment = [0.0; 3];
+        let inv_n = 1.0 / n as f64;
+        let (mut su, mut sv, mut sw) = ([0.0; 3], [0.0; 3], [0.0; 3]);
+        let (mut ru, mut rv) = ([0.0; 3], [0.0; 3]);
         for p in 0..n {
-            let m = 1.0 / particles.inverse_mass_kg[p];
-            mass += m;
-            moment = add(moment, scale(particles.displacement_m[p], m));
-        }
-        // Centroid offset from the reference centroid.
-        let shift = scale(moment, 1.0 / mass);
-        let mut linear = [0.0; 3];
-        let mut angular = Vector3::zeros();
-        let mut inertia = Matrix3::zeros();
-        for p in 0..n {
-            let m = 1.0 / particles.inverse_mass_kg[p];
-            let r = sub(add(self.reference_m[p], particles.displacement_m[p]), shift);
-            let v = particles.velocity_m_s[p];
-            linear = add(linear, scale(v, m));
-            angular += Vector3::from(scale(cross(r, v), m));
-            let rv = Vector3::from(r);
-            inertia += (Matrix3::identity() * rv.norm_squared() - rv * rv.transpose()) * m;
-            if spins && particles.inverse_inertia[p] > 0.0 {
-                let i = 1.0 / particles.inverse_inertia[p];
-                angular += Vector3::from(particles.angular_velocity_rad_s[p]) * i;
-                inertia += Matrix3::identity() * i;
+            let r = self.reference_m[p];
+            let (u, v) = (particles.displacement_m[p], particles.velocity_m_s[p]);
+            su = add(su, u);
+            sv = add(sv, v);
+            ru = add(ru, cross(r, u));
+            rv = add(rv, cross(r, v));
+            if spins {
+                sw = add(sw, particles.angular_velocity_rad_s[p]);
             }
         }
-        let velocity = scale(linear, 1.0 / mass);
-        let spin: V3 = if self.rotation {
-            (pseudo_inverse(&inertia) * angular).into()
+        let (shift, drift) = (scale(su, inv_n), scale(sv, inv_n));
+        // Σ r = 0, so the translation does not enter the moments.
+        let (turn, spin): (V3, V3) = if self.rotation {
+            let turn = (self.orbital_inv * Vector3::from(ru)).into();
+            let spin = if spins {
+                let l = Vector3::from(rv) + Vector3::from(sw) * self.spin_per_mass_m2;
+                (self.with_spins_inv * l).into()
+            } else {
+                (self.orbital_inv * Vector3::from(rv)).into()
+            };
+            (turn, spin)
         } else {
-            [0.0; 3]
+            ([0.0; 3], [0.0; 3])
         };
         for p in 0..n {
-            let r = sub(add(self.reference_m[p], particles.displacement_m[p]), shift);
-            let rigid = add(velocity, cross(spin, r));
-            let v = &mut particles.velocity_m_s[p];
-            *v = sub(*v, rigid);
+            let r = self.reference_m[p];
             let u = &mut particles.displacement_m[p];
-            *u = sub(*u, scale(rigid, time_step_s));
-            if spins && particles.inverse_inertia[p] > 0.0 {
+            *u = sub(*u, add(shift, cross(turn, r)));
+            let v = &mut particles.velocity_m_s[p];
+            *v = sub(*v, add(drift, cross(spin, r)));
+            if spins {
                 let w = &mut particles.angular_velocity_rad_s[p];
                 *w = sub(*w, spin);
             }
