@@ -45,7 +45,9 @@ pub struct Cli {
     /// Output directory: one `<set name>.mcap` per material set.
     #[arg(long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
-    /// Total worker threads (default: all cores).
+    /// Thread budget N (default: all cores). Each material set replays on
+    /// its own thread with max(1, N / sets) kernel threads, so with more
+    /// sets than N more than N threads compute. Results do not depend on N.
     #[arg(long)]
     pub threads: Option<usize>,
     /// Print nothing but errors.

@@ -17,7 +17,7 @@ use protocol::DryingPeriod;
 #[command(
     name = "pnm-producer",
     version,
-    about = "Pore network drying (isothermal, nonviscous or immobile liquid) writing capillary-force frames"
+    about = "Pore network drying (isothermal; nonviscous, immobile or viscous liquid) writing capillary-force frames"
 )]
 struct Cli {
     /// Scene file (TOML); the built-in default scene when absent.
