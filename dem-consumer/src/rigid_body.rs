@@ -116,7 +116,7 @@ impl RigidBodyHold {
 
     /// Remove the mass-weighted rigid-body part of the displacement and of
     /// the velocity (equal particle masses, as every lattice has).
-    pub fn remove(&self, particles: &mut Particles, spins: bool) {
+    fn remove(&self, particles: &mut Particles, spins: bool) {
         let n = particles.len();
         if n == 0 || particles.inverse_mass_kg.contains(&0.0) {
             return;

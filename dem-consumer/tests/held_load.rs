@@ -29,6 +29,33 @@ fn loaded(dims: [usize; 3], f: f64, overrides: &[&str]) -> Dem {
     d
 }
 
+/// [`loaded`], relaxed by the dynamic engine to `tolerance` within
+/// `max_steps` (it must converge, and nothing may break); the steps taken.
+fn relaxed(
+    dims: [usize; 3],
+    f: f64,
+    overrides: &[&str],
+    tolerance: f64,
+    max_steps: u64,
+) -> (Dem, u64) {
+    let mut d = loaded(dims, f, overrides);
+    let mut e = DynamicRelaxation::new(tolerance, max_steps, 10, 0);
+    let out = e.relax(&mut d, &mut |id, _, _| {
+        panic!("unbreakable bond {id} broke")
+    });
+    assert!(out.converged, "f = {f:e}: {out:?}");
+    (d, out.steps)
+}
+
+/// Mean reference position of the lattice \[m\].
+fn centroid(d: &Dem) -> [f64; 3] {
+    let n = d.lattice.particle_count;
+    scale(
+        (0..n).fold([0.0; 3], |c, p| add(c, d.lattice.position_m(p))),
+        1.0 / n as f64,
+    )
+}
+
 #[test]
 fn a_held_load_stays_at_its_equilibrium_for_a_million_steps() {
     // Law: an equilibrium of a stable system is a fixed point of the
@@ -40,15 +67,12 @@ fn a_held_load_stays_at_its_equilibrium_for_a_million_steps() {
     // kinetic energy ×10⁹ per 10⁵ steps), and before the bonds' rotational
     // dashpots a 4×4×6 lattice kept ringing at a ratio of 10⁻⁸.
     for f in [7e-8, PHYSICAL_F_N] {
-        let mut d = loaded(HELD_DIMS, f, &[]);
         let total = 1_000_000;
-        let mut e = DynamicRelaxation::new(1e-13, total, 10, 0);
-        let out = e.relax(&mut d, &mut |_, _, _| panic!("unbreakable"));
-        assert!(out.converged, "f = {f:e}: {out:?}");
+        let (mut d, steps) = relaxed(HELD_DIMS, f, &[], 1e-13, total);
         let at_equilibrium = d.particles.displacement_m.clone();
         let work = d.load_work_j(&at_equilibrium);
         let mut worst_ratio: f64 = 0.0;
-        for k in out.steps..total {
+        for k in steps..total {
             let sums = d.step_with(k % 1000 == 0);
             if k % 1000 == 0 {
                 worst_ratio = worst_ratio.max(d.ratio(&sums));
@@ -58,7 +82,7 @@ fn a_held_load_stays_at_its_equilibrium_for_a_million_steps() {
         let ke = d.kinetic_energy_j();
         eprintln!(
             "f = {f:e}: converged after {} steps; after 10⁶: drift {drift:e}, KE {ke:e} J, worst ratio {worst_ratio:e}",
-            out.steps
+            steps
         );
         assert!(drift < 1e-6, "f = {f:e}: drifted {drift:e}");
         assert!(
@@ -81,9 +105,7 @@ fn the_held_frictionless_equilibrium_is_the_static_one() {
     // (With friction a contact's shear history starts when it closes,
     // which a static solve cannot know; the two then differ by a few %.)
     let f = 7e-8;
-    let mut d = loaded(HELD_DIMS, f, &["contact.friction=0"]);
-    let mut e = DynamicRelaxation::new(1e-13, 1_000_000, 10, 0);
-    assert!(e.relax(&mut d, &mut |_, _, _| unreachable!()).converged);
+    let (d, _) = relaxed(HELD_DIMS, f, &["contact.friction=0"], 1e-13, 1_000_000);
     let mut s = loaded(HELD_DIMS, f, &["contact.friction=0"]);
     let mut engine = StaticRelaxation::new(StaticSettings::default());
     assert!(
@@ -133,9 +155,7 @@ fn undamped_the_total_energy_is_conserved_for_a_million_steps() {
     // conserves a shadow energy: the error oscillates with an amplitude of
     // O((ωΔt)²) of the oscillation's energy and does not grow.
     let f = 7e-8;
-    let mut d = loaded(HELD_DIMS, f, &["contact.friction=0"]);
-    let mut e = DynamicRelaxation::new(1e-13, 1_000_000, 10, 0);
-    assert!(e.relax(&mut d, &mut |_, _, _| unreachable!()).converged);
+    let (mut d, _) = relaxed(HELD_DIMS, f, &["contact.friction=0"], 1e-13, 1_000_000);
     d.effect_set.viscous = false;
     let amplitude = 1e-5; // m/s; the oscillation stays ~10⁻⁴ of the static deformation
     for (p, v) in d.particles.velocity_m_s.iter_mut().enumerate() {
@@ -266,10 +286,7 @@ fn mass_normalised_tangent(d: &mut Dem) -> DMatrix<f64> {
 /// The three rigid rotations about the centroid, mass-normalised unit vectors.
 fn rigid_rotations(d: &Dem) -> Vec<DVector<f64>> {
     let n = d.lattice.particle_count;
-    let c = scale(
-        (0..n).fold([0.0; 3], |c, p| add(c, d.lattice.position_m(p))),
-        1.0 / n as f64,
-    );
+    let c = centroid(d);
     (0..3)
         .map(|axis| {
             let mut e = [0.0; 3];
@@ -299,10 +316,7 @@ fn the_loaded_tangent_is_symmetric_and_unstable_only_in_rigid_rotation() {
     // that the unheld engine showed). Everything else is stable.
     let dims = [3, 3, 4];
     let asymmetry = |f: f64| {
-        let mut d = loaded(dims, f, &["contact.friction=0"]);
-        let mut e = DynamicRelaxation::new(1e-14, 2_000_000, 10, 0);
-        let out = e.relax(&mut d, &mut |_, _, _| unreachable!());
-        assert!(out.converged, "f = {f:e}: {out:?}");
+        let (mut d, _) = relaxed(dims, f, &["contact.friction=0"], 1e-14, 2_000_000);
         let k = mass_normalised_tangent(&mut d);
         let sym = (&k + k.transpose()) * 0.5;
         let anti = (&k - k.transpose()) * 0.5;
@@ -331,10 +345,7 @@ fn the_loaded_tangent_is_symmetric_and_unstable_only_in_rigid_rotation() {
     assert_eq!(negative.len(), 3, "{:?}", eig.eigenvalues.as_slice());
     let rotations = rigid_rotations(&d);
     let n = d.lattice.particle_count;
-    let c = scale(
-        (0..n).fold([0.0; 3], |c, p| add(c, d.lattice.position_m(p))),
-        1.0 / n as f64,
-    );
+    let c = centroid(&d);
     for (axis, rot) in rotations.iter().enumerate() {
         // Analytic dead-load rotation stiffness and inertia about the axis.
         let (mut k_e, mut i_e) = (0.0, 0.0);
