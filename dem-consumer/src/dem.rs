@@ -13,7 +13,7 @@ use crate::kernel::{
 };
 use crate::lattice::{AXES, Lattice};
 use crate::material::{BondModel, Material};
-use crate::parallel_bond::ParallelBond;
+use crate::parallel_bond::{BondLoad, ParallelBond};
 use crate::relax::unbalanced_ratio;
 use crate::rigid_body::RigidBodyHold;
 use crate::state::{Bonds, Particles};
@@ -288,7 +288,7 @@ impl Dem {
     /// The convergence measure of a step's sums (see [`unbalanced_ratio`]).
     pub fn ratio(&self, sums: &StepSums) -> f64 {
         unbalanced_ratio(
-            sums.net_force_n,
+            self.hold.unsupported_force_sum_n(&self.particles),
             self.lattice.particle_count,
             sums.interaction_force_n,
             self.lattice.bond_count(),
@@ -378,6 +378,58 @@ impl Dem {
         }
         let shear = norm(add(b.contact_shear_n[p], b.bond_shear_n[p]));
         (f_n, shear)
+    }
+
+    /// The force and moment the intact parallel bond of slot `p` of
+    /// direction `d` carries, with the normal it acts along (`None` without
+    /// one).
+    pub fn bond_load(&self, d: usize, p: usize) -> Option<(BondLoad, V3)> {
+        let b = &self.bonds.dirs[d];
+        let pb = self.params.parallel?;
+        if self.effect_set.model != MODEL_PARALLEL || !b.exists[p] || !b.intact[p] {
+            return None;
+        }
+        let (n, overlap) = self.pair_geometry(d, p, &self.particles.displacement_m);
+        let load = BondLoad {
+            normal_n: pb.normal_n_m * overlap,
+            shear_n: b.bond_shear_n[p],
+            moment_nm: b.bond_moment_nm[p],
+        };
+        Some((load, n))
+    }
+
+    /// What the bond of slot `p` of direction `d` carried when it was made
+    /// and does not count toward its strength (zero for bonds made unloaded).
+    pub fn locked_load(&self, d: usize, p: usize) -> BondLoad {
+        let b = &self.bonds.dirs[d];
+        BondLoad {
+            normal_n: b.locked_normal_n[p],
+            shear_n: b.locked_shear_n[p],
+            moment_nm: b.locked_moment_nm[p],
+        }
+    }
+
+    /// Makes every intact parallel bond stress-free in the current state:
+    /// `load(d, p)` is what it carries now, which stays locked in (see
+    /// [`crate::bond_creation`]).
+    pub fn lock_in_bond_loads(&mut self, load: impl Fn(&Dem, usize, usize) -> Option<BondLoad>) {
+        for (d, p) in self.lattice.slots() {
+            let l = load(self, d, p).unwrap_or_default();
+            let b = &mut self.bonds.dirs[d];
+            b.locked_normal_n[p] = l.normal_n;
+            b.locked_shear_n[p] = l.shear_n;
+            b.locked_moment_nm[p] = l.moment_nm;
+        }
+        self.bonds.locked_in = true;
+    }
+
+    /// Runs `f` with bonds that cannot break (their strengths infinite).
+    pub fn with_unbreakable_bonds<T>(&mut self, f: impl FnOnce(&mut Dem) -> T) -> T {
+        let strong = self.params.parallel;
+        self.params.parallel = strong.map(|pb| pb.unbreakable());
+        let out = f(self);
+        self.params.parallel = strong;
+        out
     }
 
     /// Elastic energy \[J\] stored in every contact and bond, with the

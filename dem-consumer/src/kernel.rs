@@ -78,8 +78,6 @@ pub struct EffectSet {
 pub struct LayerSums {
     /// Σ|elastic interaction force| of the layer's slots, per direction.
     pub force_n: [f64; 3],
-    /// Σ|net force| of the layer's free particles.
-    pub net_n: f64,
     /// Coulomb-cap evaluations.
     pub friction: u64,
 }
@@ -88,7 +86,6 @@ pub struct LayerSums {
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StepSums {
     pub interaction_force_n: f64,
-    pub net_force_n: f64,
     pub friction_work: u64,
     pub breaks: u64,
 }
@@ -145,6 +142,9 @@ struct SlotState<'a> {
     contact_shear: &'a mut V3,
     bond_shear: &'a mut V3,
     bond_moment: &'a mut V3,
+    locked_normal: &'a f64,
+    locked_shear: &'a V3,
+    locked_moment: &'a V3,
 }
 
 /// Constants hoisted out of the loops.
@@ -160,6 +160,9 @@ struct Hot {
     cb: ContactBond,
     alpha: f64,
     measure: bool,
+    /// Bonds carry locked-in loads: their strength is checked against the
+    /// load added since they were made.
+    locked: bool,
     pb_shear_dt: f64,
     pb_bend_dt: f64,
     pb_twist_minus_bend_dt: f64,
@@ -170,7 +173,7 @@ struct Hot {
 }
 
 impl Hot {
-    fn new(k: &KernelParams, measure: bool, simd: bool) -> Self {
+    fn new(k: &KernelParams, measure: bool, simd: bool, locked: bool) -> Self {
         let pb = k.parallel.unwrap_or_default();
         let dt = k.time_step_s;
         Self {
@@ -188,6 +191,7 @@ impl Hot {
             cb: k.contact_bond.unwrap_or_default(),
             alpha: k.local_damping,
             measure,
+            locked,
             #[cfg(target_arch = "x86_64")]
             lanes: if simd { pulp::x86::V3::try_new() } else { None },
         }
@@ -309,8 +313,6 @@ fn slot_forces<const MODEL: u8, const ROT: bool, const VISC: bool>(
         fb_n = pb.normal_n_m * overlap;
         let old = *st.bond_shear;
         fb_s = sub(sub(old, scale(n, dot(old, n))), scale(vs, h.pb_shear_dt));
-        let mut m_n = 0.0;
-        let mut ms_sq = 0.0;
         if ROT {
             // ΔM̄ = −Δt (k̄_n I Δω_s + k̄_s J Δω_n)
             //    = −Δt (k̄_n I Δω + (k̄_s J − k̄_n I)(Δω·n) n).
@@ -322,10 +324,24 @@ fn slot_forces<const MODEL: u8, const ROT: bool, const VISC: bool>(
                     scale(n, h.pb_twist_minus_bend_dt * dwn),
                 ),
             );
-            m_n = dot(mb, n);
-            ms_sq = dot(mb, mb) - m_n * m_n;
         }
-        if let Some(c) = pb.check(fb_n, dot(fb_s, fb_s), m_n, ms_sq) {
+        // What counts toward the strength.
+        let (c_n, c_s, c_m) = if h.locked {
+            (
+                fb_n - *st.locked_normal,
+                sub(fb_s, *st.locked_shear),
+                sub(mb, *st.locked_moment),
+            )
+        } else {
+            (fb_n, fb_s, mb)
+        };
+        let mut m_n = 0.0;
+        let mut ms_sq = 0.0;
+        if ROT {
+            m_n = dot(c_m, n);
+            ms_sq = dot(c_m, c_m) - m_n * m_n;
+        }
+        if let Some(c) = pb.check(c_n, dot(c_s, c_s), m_n, ms_sq) {
             *st.intact = false;
             crack = Some(c);
             fb_n = 0.0;
@@ -394,6 +410,9 @@ struct DirMut<'a> {
     contact_shear: &'a mut [V3],
     bond_shear: &'a mut [V3],
     bond_moment: &'a mut [V3],
+    locked_normal: &'a [f64],
+    locked_shear: &'a [V3],
+    locked_moment: &'a [V3],
     force: &'a mut [V3],
     moment_lower: &'a mut [V3],
     moment_upper: &'a mut [V3],
@@ -406,6 +425,9 @@ impl<'a> DirMut<'a> {
             contact_shear: &mut b.contact_shear_n,
             bond_shear: &mut b.bond_shear_n,
             bond_moment: &mut b.bond_moment_nm,
+            locked_normal: &b.locked_normal_n,
+            locked_shear: &b.locked_shear_n,
+            locked_moment: &b.locked_moment_nm,
             force: &mut b.force_n,
             moment_lower: &mut b.moment_lower_nm,
             moment_upper: &mut b.moment_upper_nm,
@@ -417,6 +439,9 @@ impl<'a> DirMut<'a> {
         let (b0, b1) = self.contact_shear.split_at_mut(at);
         let (c0, c1) = self.bond_shear.split_at_mut(at);
         let (d0, d1) = self.bond_moment.split_at_mut(at);
+        let (ln0, ln1) = self.locked_normal.split_at(at);
+        let (ls0, ls1) = self.locked_shear.split_at(at);
+        let (lm0, lm1) = self.locked_moment.split_at(at);
         let (e0, e1) = self.force.split_at_mut(at);
         let (f0, f1) = self.moment_lower.split_at_mut(at);
         let (g0, g1) = self.moment_upper.split_at_mut(at);
@@ -426,6 +451,9 @@ impl<'a> DirMut<'a> {
                 contact_shear: b0,
                 bond_shear: c0,
                 bond_moment: d0,
+                locked_normal: ln0,
+                locked_shear: ls0,
+                locked_moment: lm0,
                 force: e0,
                 moment_lower: f0,
                 moment_upper: g0,
@@ -435,6 +463,9 @@ impl<'a> DirMut<'a> {
                 contact_shear: b1,
                 bond_shear: c1,
                 bond_moment: d1,
+                locked_normal: ln1,
+                locked_shear: ls1,
+                locked_moment: lm1,
                 force: e1,
                 moment_lower: f1,
                 moment_upper: g1,
@@ -450,6 +481,9 @@ impl<'a> DirMut<'a> {
             contact_shear: &mut self.contact_shear[lo..lo + n],
             bond_shear: &mut self.bond_shear[lo..lo + n],
             bond_moment: &mut self.bond_moment[lo..lo + n],
+            locked_normal: &self.locked_normal[lo..lo + n],
+            locked_shear: &self.locked_shear[lo..lo + n],
+            locked_moment: &self.locked_moment[lo..lo + n],
             force: &mut self.force[lo..lo + n],
             moment_lower: &mut self.moment_lower[lo..lo + n],
             moment_upper: &mut self.moment_upper[lo..lo + n],
@@ -463,6 +497,9 @@ impl<'a> DirMut<'a> {
             contact_shear: &mut self.contact_shear[s],
             bond_shear: &mut self.bond_shear[s],
             bond_moment: &mut self.bond_moment[s],
+            locked_normal: &self.locked_normal[s],
+            locked_shear: &self.locked_shear[s],
+            locked_moment: &self.locked_moment[s],
         }
     }
 
@@ -499,6 +536,7 @@ struct Slab<'a> {
     u: &'a mut [V3],
     v: &'a mut [V3],
     w: &'a mut [V3],
+    net: &'a mut [V3],
     f_ext: &'a [V3],
     inv_m: &'a [f64],
     inv_i: &'a [f64],
@@ -744,6 +782,7 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
             let u = &mut s.u[row..row + px];
             let v = &mut s.v[row..row + px];
             let w = &mut s.w[row..row + px];
+            let net = &mut s.net[row..row + px];
             let f_ext = &s.f_ext[row..row + px];
             let inv_m_s = &s.inv_m[row..row + px];
             let inv_i_s = &s.inv_i[row..row + px];
@@ -792,8 +831,8 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
                 // tests only) is held by its support: its net force is a
                 // reaction, not an imbalance.
                 let inv_m = inv_m_s[ix];
-                if h.measure && inv_m > 0.0 {
-                    sums.net_n += norm(f);
+                if h.measure {
+                    net[ix] = if inv_m > 0.0 { f } else { [0.0; 3] };
                 }
                 let mut vn = vi;
                 if LOCAL {
@@ -844,6 +883,7 @@ fn split_slab<'a>(s: Slab<'a>, kb: usize, dims: [usize; 3], mid: usize) -> (Slab
     let (u0, u1) = s.u.split_at_mut(at);
     let (v0, v1) = s.v.split_at_mut(at);
     let (w0, w1) = s.w.split_at_mut(at);
+    let (n0, n1) = s.net.split_at_mut(at);
     let (fe0, fe1) = s.f_ext.split_at(at);
     let (im0, im1) = s.inv_m.split_at(at);
     let (ii0, ii1) = s.inv_i.split_at(at);
@@ -861,6 +901,7 @@ fn split_slab<'a>(s: Slab<'a>, kb: usize, dims: [usize; 3], mid: usize) -> (Slab
             u: u0,
             v: v0,
             w: w0,
+            net: n0,
             f_ext: fe0,
             inv_m: im0,
             inv_i: ii0,
@@ -878,6 +919,7 @@ fn split_slab<'a>(s: Slab<'a>, kb: usize, dims: [usize; 3], mid: usize) -> (Slab
             u: u1,
             v: v1,
             w: w1,
+            net: n1,
             f_ext: fe1,
             inv_m: im1,
             inv_i: ii1,
@@ -945,7 +987,7 @@ fn step_generic<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL:
     scratch: &mut Scratch,
     measure: bool,
 ) {
-    let h = Hot::new(k, measure, scratch.simd);
+    let h = Hot::new(k, measure, scratch.simd, bonds.locked_in);
     let dims = k.dims;
     let Scratch {
         layers,
@@ -972,6 +1014,7 @@ fn step_generic<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL:
         u: &mut particles.displacement_m,
         v: &mut particles.velocity_m_s,
         w: &mut particles.angular_velocity_rad_s,
+        net: &mut particles.net_force_n,
         f_ext: &particles.external_force_n,
         inv_m: &particles.inverse_mass_kg,
         inv_i: &particles.inverse_inertia,
@@ -1035,7 +1078,6 @@ pub fn reduce(scratch: &Scratch, lattice: &Lattice, out: &mut Vec<(u32, BreakEve
     let mut s = StepSums::default();
     for l in &scratch.layers {
         s.interaction_force_n += (l.force_n[0] + l.force_n[1]) + l.force_n[2];
-        s.net_force_n += l.net_n;
         s.friction_work += l.friction;
     }
     let start = out.len();

@@ -14,7 +14,8 @@
 //! Physics (DESIGN §3; Cundall & Strack; Potyondy & Cundall 2004): linear
 //! contacts with Coulomb friction ([`contact`]), contact bonds
 //! ([`contact_bond`]), parallel bonds with force and moment
-//! ([`parallel_bond`]), viscous and local damping ([`damping`]), a critical
+//! ([`parallel_bond`], made unloaded or in the saturated equilibrium:
+//! [`bond_creation`]), viscous and local damping ([`damping`]), a critical
 //! time step that includes rotation and damping ([`timestep`]). Only the
 //! effects a material names run ([`effects`]). The aggregate is held
 //! against rigid-body motion, as the static engine holds it
@@ -26,6 +27,7 @@
 // (`cargo doc --document-private-items`); links to them are intended.
 #![allow(rustdoc::private_intra_doc_links)]
 
+pub mod bond_creation;
 pub mod cli;
 pub mod contact;
 pub mod contact_bond;

@@ -113,6 +113,22 @@ pub enum BondModelKind {
     Parallel,
 }
 
+/// How the parallel bonds start (`bond.created`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BondCreation {
+    /// Made in the touching lattice before any load, at zero force: every
+    /// load the aggregate carries afterwards counts toward the bonds'
+    /// strength.
+    #[default]
+    Unloaded,
+    /// Made stress-free in the equilibrium of the first (saturated) frame,
+    /// as PFC makes bonds in a packed, loaded state: only what changes
+    /// afterwards counts toward their strength (see [`crate::bond_creation`]).
+    /// Parallel bonds only.
+    SaturatedEquilibrium,
+}
+
 /// Bond parameters. A flat table (not a tagged enum) so that a key that the
 /// chosen model does not use is named in a clear error.
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -120,6 +136,8 @@ pub enum BondModelKind {
 pub struct BondSpec {
     #[serde(default)]
     pub model: BondModelKind,
+    #[serde(default)]
+    pub created: BondCreation,
     // Parallel bond.
     pub normal_stiffness_n_m3: Option<f64>,
     pub shear_stiffness_n_m3: Option<f64>,
@@ -261,6 +279,7 @@ pub struct Material {
     pub damping_ratio: f64,
     pub local_damping: f64,
     pub bond: BondModel,
+    pub bond_created: BondCreation,
     pub rotation: bool,
     pub tolerance: f64,
     pub max_steps: u64,
@@ -577,6 +596,13 @@ fn resolve(
             }
         }
     };
+    if b.created == BondCreation::SaturatedEquilibrium && !bond.carries_moments() {
+        return Err(err(
+            "bond.created = \"saturated_equilibrium\" needs bond.model = \"parallel\" \
+             (contact bonds are made unloaded, as the paper's soft gel is)"
+                .into(),
+        ));
+    }
     let r = &f.relaxation;
     non_negative(path, "relaxation.tolerance", r.tolerance)?;
     if r.max_steps == 0 {
@@ -610,6 +636,7 @@ fn resolve(
         damping_ratio: f.damping.ratio,
         local_damping: alpha,
         bond,
+        bond_created: b.created,
         rotation: f.effects.rotation.unwrap_or(bond.carries_moments()),
         tolerance: r.tolerance,
         max_steps: r.max_steps,

@@ -10,6 +10,27 @@ use protocol::CrackKind;
 
 use crate::vec3::{V3, dot, norm, scale, sub};
 
+/// A parallel bond's force and moment on its upper particle (the lower
+/// one takes the opposite force and moment).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BondLoad {
+    /// Normal force \[N\], positive in compression.
+    pub normal_n: f64,
+    pub shear_n: V3,
+    pub moment_nm: V3,
+}
+
+impl BondLoad {
+    /// The load added since `earlier`.
+    pub fn since(&self, earlier: &BondLoad) -> BondLoad {
+        BondLoad {
+            normal_n: self.normal_n - earlier.normal_n,
+            shear_n: sub(self.shear_n, earlier.shear_n),
+            moment_nm: sub(self.moment_nm, earlier.moment_nm),
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ParallelBond {
     pub radius_m: f64,
@@ -72,6 +93,20 @@ impl ParallelBond {
         let sigma = -f_n / self.area_m2 + m_s * self.radius_m / self.inertia_m4;
         let tau = norm(f_s) / self.area_m2 + m_n.abs() * self.radius_m / self.polar_m4;
         (sigma, tau)
+    }
+
+    /// [`Self::stresses`] of a [`BondLoad`].
+    pub fn stresses_of(&self, l: &BondLoad, n: V3) -> (f64, f64) {
+        self.stresses(l.normal_n, l.shear_n, l.moment_nm, n)
+    }
+
+    /// The same bond with infinite strengths: nothing can break it.
+    pub fn unbreakable(&self) -> Self {
+        Self {
+            normal_strength_pa: f64::INFINITY,
+            shear_strength_pa: f64::INFINITY,
+            ..*self
+        }
     }
 
     /// Elastic energy \[J\] of the bond's four springs: normal `½ k̄_n A U_n²`,

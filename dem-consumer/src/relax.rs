@@ -20,13 +20,19 @@
 //! (e.g. all forces zero) gives 0. Moments are not part of the measure.
 //! Measured at the forces of each step (before that step's integration).
 //! Particles held fixed (inverse mass 0; only tests do this) are left out
-//! of the numerator: their net force is a support reaction.
+//! of the numerator: their net force is a support reaction. For the same
+//! reason the net forces are taken less the reaction of the support that
+//! holds the aggregate's rigid-body motion (their projection on the held
+//! rigid modes, [`crate::rigid_body::RigidBodyHold::unsupported_force_sum_n`]):
+//! the dead capillary loads have a moment of order u/R in the deformed
+//! configuration, which the support carries.
 
 use protocol::Balance;
 
 use crate::dem::Dem;
 use crate::kernel::BreakEvent;
 use crate::material::{EngineKind, Material};
+use crate::parallel_bond::BondLoad;
 use crate::static_relax::{StaticRelaxation, StaticSettings};
 use crate::vec3::{V3, add, scale, sub};
 
@@ -230,6 +236,25 @@ impl Engine {
             Engine::Dynamic(_) => None,
             Engine::Static(e) => e.last_error.as_deref(),
         }
+    }
+
+    /// The force and moment the intact parallel bond of slot `p` of
+    /// direction `d` carries in this engine's state, with the normal it
+    /// acts along (`None` without one).
+    pub fn bond_load(&self, dem: &Dem, d: usize, p: usize) -> Option<(BondLoad, V3)> {
+        match self {
+            Engine::Dynamic(_) => dem.bond_load(d, p),
+            Engine::Static(e) => e.bond_load(dem, d, p),
+        }
+    }
+
+    /// Peak tensile and shear stress `(σ, τ)` \[Pa\] that count toward the
+    /// strength of that bond: of its load less what was locked in when it
+    /// was made ([`crate::bond_creation`]).
+    pub fn counted_bond_stresses_pa(&self, dem: &Dem, d: usize, p: usize) -> Option<(f64, f64)> {
+        let (load, n) = self.bond_load(dem, d, p)?;
+        let pb = dem.params.parallel?;
+        Some(pb.stresses_of(&load.since(&dem.locked_load(d, p)), n))
     }
 
     /// Engine-specific counters for the run summary (the static engine's

@@ -18,11 +18,12 @@ use protocol::{
     FrameCrackCounts, Message, MessageSink, MessageSource, RecordingHeader, RunSummary,
 };
 
+use crate::bond_creation::create_in_saturated_equilibrium;
 use crate::dem::Dem;
 use crate::error::DemError;
 use crate::frame::{apply, lattice_from_header};
 use crate::kernel::BreakEvent;
-use crate::material::{BondModel, MaterialSource};
+use crate::material::{BondCreation, BondModel, MaterialSource};
 use crate::relax::{Engine, Relaxation};
 
 /// Status of a run that processed its whole input.
@@ -230,7 +231,27 @@ impl Running {
                 write_error = Some(e);
             }
         };
-        let out = self.engine.relax(&mut self.dem, &mut on_break);
+        let out = if self.frames == 0
+            && self.dem.material.bond_created == BondCreation::SaturatedEquilibrium
+        {
+            let made = create_in_saturated_equilibrium(&mut self.dem, &mut self.engine);
+            if !made.converged && !made.interrupted && self.engine.failure().is_none() {
+                return Err(DemError::BadFrame {
+                    frame: f.seq,
+                    reason: format!(
+                        "bonds cannot be made in the saturated equilibrium (bond.created = \
+                         \"saturated_equilibrium\"): the {} engine left {} = {:e} after {} steps",
+                        self.engine.name(),
+                        made.balance.key(),
+                        made.balance.value(),
+                        made.steps
+                    ),
+                });
+            }
+            made
+        } else {
+            self.engine.relax(&mut self.dem, &mut on_break)
+        };
         if let Some(e) = write_error {
             return Err(e.into());
         }

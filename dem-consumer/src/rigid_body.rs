@@ -54,7 +54,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::lattice::Lattice;
 use crate::state::Particles;
-use crate::vec3::{V3, add, cross, scale, sub};
+use crate::vec3::{V3, add, cross, norm, scale, sub};
 
 /// Steps between two removals of the rigid-body motion.
 pub const HOLD_INTERVAL: u64 = 16;
@@ -160,6 +160,40 @@ impl RigidBodyHold {
                 *w = sub(*w, spin);
             }
         }
+    }
+}
+
+impl RigidBodyHold {
+    /// `Σ_p |F_p − R_p|` \[N\]: the particles' net forces less the
+    /// support's reaction `R_p = A + B × r_p`, the projection of the net
+    /// forces on the held rigid modes (mean force, and moment about the
+    /// reference centroid when the rotation is held). The loads are dead
+    /// vectors: in the deformed configuration their moment is of order
+    /// `u/R` of the load (zero only in the reference one, or for a
+    /// symmetric frame), and the support takes it. Counted as imbalance,
+    /// it floored the unbalanced ratio of an uneven frame at 10⁻⁸–10⁻⁷
+    /// (4×4×6, Table 1, f = 7·10⁻⁸ N) with the particles at rest.
+    pub fn unsupported_force_sum_n(&self, particles: &Particles) -> f64 {
+        let net = &particles.net_force_n;
+        let n = net.len();
+        if n == 0 || particles.inverse_mass_kg.contains(&0.0) {
+            return net.iter().map(|&f| norm(f)).sum();
+        }
+        let (mut sf, mut sm) = ([0.0; 3], [0.0; 3]);
+        for (&f, &r) in net.iter().zip(&self.reference_m) {
+            sf = add(sf, f);
+            sm = add(sm, cross(r, f));
+        }
+        let mean = scale(sf, 1.0 / n as f64);
+        let turn: V3 = if self.rotation {
+            (self.orbital_inv * Vector3::from(sm)).into()
+        } else {
+            [0.0; 3]
+        };
+        net.iter()
+            .zip(&self.reference_m)
+            .map(|(&f, &r)| norm(sub(f, add(mean, cross(turn, r)))))
+            .sum()
     }
 }
 

@@ -24,6 +24,9 @@ pub struct Particles {
     pub inverse_mass_kg: Vec<f64>,
     /// 1/I [1/(kg m²)]; 0 fixes its rotation.
     pub inverse_inertia: Vec<f64>,
+    /// Net force on each particle at the last measured step \[N\] (zero on
+    /// a fixed particle: there it is the support's reaction).
+    pub net_force_n: Vec<V3>,
 }
 
 impl Particles {
@@ -35,6 +38,7 @@ impl Particles {
             external_force_n: vec![[0.0; 3]; n],
             inverse_mass_kg: vec![1.0 / mass_kg; n],
             inverse_inertia: vec![1.0 / inertia_kg_m2; n],
+            net_force_n: vec![[0.0; 3]; n],
         }
     }
 
@@ -60,6 +64,13 @@ pub struct BondDir {
     pub bond_shear_n: Vec<V3>,
     /// Parallel-bond moment on the upper particle [N m] (−this on the lower).
     pub bond_moment_nm: Vec<V3>,
+    /// What a parallel bond carried when it was made, which does not count
+    /// toward its strength (see [`crate::bond_creation`]): normal force
+    /// \[N\] (compression positive), shear force \[N\] and moment [N m] on
+    /// the upper particle. Zero for bonds made unloaded.
+    pub locked_normal_n: Vec<f64>,
+    pub locked_shear_n: Vec<V3>,
+    pub locked_moment_nm: Vec<V3>,
     /// Output of the last interaction pass: total force on the upper particle.
     pub force_n: Vec<V3>,
     /// Output: total moment on the lower particle (shear force about its
@@ -72,6 +83,9 @@ pub struct BondDir {
 #[derive(Debug, Clone)]
 pub struct Bonds {
     pub dirs: [BondDir; 3],
+    /// Some bond carries a locked-in load (the kernel then checks the
+    /// strength against what was added since).
+    pub locked_in: bool,
 }
 
 impl Bonds {
@@ -90,6 +104,9 @@ impl Bonds {
                 contact_shear_n: vec![[0.0; 3]; n],
                 bond_shear_n: vec![[0.0; 3]; n],
                 bond_moment_nm: vec![[0.0; 3]; n],
+                locked_normal_n: vec![0.0; n],
+                locked_shear_n: vec![[0.0; 3]; n],
+                locked_moment_nm: vec![[0.0; 3]; n],
                 force_n: vec![[0.0; 3]; n],
                 moment_lower_nm: vec![[0.0; 3]; n],
                 moment_upper_nm: vec![[0.0; 3]; n],
@@ -97,6 +114,7 @@ impl Bonds {
         };
         Self {
             dirs: [dir(0), dir(1), dir(2)],
+            locked_in: false,
         }
     }
 

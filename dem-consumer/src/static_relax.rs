@@ -126,7 +126,7 @@ use crate::contact_bond::ContactBond;
 use crate::dem::Dem;
 use crate::kernel::{BreakEvent, MODEL_CONTACT, MODEL_PARALLEL};
 use crate::lattice::{AXES, Lattice};
-use crate::parallel_bond::ParallelBond;
+use crate::parallel_bond::{BondLoad, ParallelBond};
 use crate::relax::{RelaxOutcome, Relaxation};
 use crate::timestep::{self, M12};
 use crate::vec3::{V3, add, cross, dot, norm, scale, sub};
@@ -331,6 +331,18 @@ impl StaticRelaxation {
         self.state.as_ref().map(|s| s.theta.as_slice())
     }
 
+    /// The force and moment the intact parallel bond of pair `(d, p)`
+    /// carries in the current state, with the normal it acts along (`None`
+    /// without one, or before the first frame).
+    pub fn bond_load(&self, dem: &Dem, d: usize, p: usize) -> Option<(BondLoad, V3)> {
+        let s = self.state.as_ref()?;
+        s.pb?;
+        if !dem.bonds.dirs[d].intact[p] {
+            return None;
+        }
+        Some((s.pair_forces(dem, d, p).bond_load(), AXES[d]))
+    }
+
     /// Whether the contact of pair `(d, p)` is closed after the last frame.
     pub fn contact_closed(&self, d: usize, p: usize) -> Option<bool> {
         self.state.as_ref().map(|s| s.pairs[d].closed[p])
@@ -387,6 +399,26 @@ struct PairForces {
     /// Elastic energy of the pair's laws at this state \[J\] (the Tresca
     /// shear's is the Huber function whose gradient is the return mapping).
     energy: f64,
+}
+
+impl PairForces {
+    fn bond_load(&self) -> BondLoad {
+        BondLoad {
+            normal_n: self.bond_normal,
+            shear_n: self.bond_shear,
+            moment_nm: self.bond_moment,
+        }
+    }
+
+    /// What of the bond's load counts toward its strength: all of it, less
+    /// what was locked in when the bond was made.
+    fn counted(&self, dem: &Dem, d: usize, p: usize) -> BondLoad {
+        if dem.bonds.locked_in {
+            self.bond_load().since(&dem.locked_load(d, p))
+        } else {
+            self.bond_load()
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -1036,7 +1068,7 @@ impl Solver {
             }
             let f = self.pair_forces(dem, d, p);
             let (normal, shear) = if let Some(pb) = self.pb {
-                let (s, t) = pb.stresses(f.bond_normal, f.bond_shear, f.bond_moment, AXES[d]);
+                let (s, t) = pb.stresses_of(&f.counted(dem, d, p), AXES[d]);
                 pb.ratios(s, t)
             } else if let Some(cb) = self.cb {
                 cb.ratios(-f.contact_normal, norm(f.contact_shear))
@@ -1061,13 +1093,14 @@ impl Solver {
         let f = self.pair_forces(dem, d, p);
         let c = if let Some(pb) = self.pb {
             let e = AXES[d];
-            let m_n = dot(f.bond_moment, e);
-            let ms_sq = dot(f.bond_moment, f.bond_moment) - m_n * m_n;
+            let l = f.counted(dem, d, p);
+            let m_n = dot(l.moment_nm, e);
+            let ms_sq = dot(l.moment_nm, l.moment_nm) - m_n * m_n;
             // The kernel's check; its squared comparison can disagree with
             // the ranking's ratio ≥ 1 by round-off, then the plain stresses decide.
-            pb.check(f.bond_normal, dot(f.bond_shear, f.bond_shear), m_n, ms_sq)
+            pb.check(l.normal_n, dot(l.shear_n, l.shear_n), m_n, ms_sq)
                 .or_else(|| {
-                    let (sg, tu) = pb.stresses(f.bond_normal, f.bond_shear, f.bond_moment, e);
+                    let (sg, tu) = pb.stresses_of(&l, e);
                     pb.crack(sg, tu).map(|k| (k, sg, tu))
                 })
         } else if let Some(cb) = self.cb {
@@ -1182,6 +1215,11 @@ impl Relaxation for StaticRelaxation {
         let Some(s) = self.state.as_mut() else {
             return failed(dem);
         };
+        // The strengths can change between frames (bonds are made with
+        // unbreakable strengths; see `crate::bond_creation`).
+        if s.pb.is_some() {
+            s.pb = dem.params.parallel;
+        }
         for p in 0..s.n {
             s.held_u[p] = dem.particles.inverse_mass_kg[p] == 0.0;
             s.held_t[p] = !s.rotation || dem.particles.inverse_inertia[p] == 0.0;

@@ -123,6 +123,54 @@ fn the_held_frictionless_equilibrium_is_the_static_one() {
 }
 
 #[test]
+fn an_uneven_frame_converges_with_the_support_taking_the_dead_loads_moment() {
+    // Law: moment balance of the held aggregate. The capillary forces are
+    // dead vectors with zero moment in the reference configuration; in
+    // the deformed one an uneven frame's moment Σ u_p × F_p is not zero,
+    // and the support (which holds the rigid rotation) must supply it.
+    // At the converged state the particles' net forces are that reaction:
+    // their moment Σ r_p × F_net,p equals Σ u_p × F_p, and with it
+    // removed the ratio reaches 10⁻¹³. Frictionless they agree to 2 %,
+    // not to u/R: the bonds' incremental shear springs are not turned with
+    // the pair, so the internal forces' moment is not exactly zero; with
+    // friction the contacts' shear springs add to that (46 %), and only
+    // the convergence is checked.
+    // Before the measure took the reaction out, this frame stalled at a
+    // ratio of 10⁻⁷ with the particles at rest, with and without friction.
+    let f = 7e-8;
+    for over in [&["contact.friction=0"][..], &[]] {
+        let mut d = loaded(HELD_DIMS, f, over);
+        d.particles
+            .external_force_n
+            .copy_from_slice(&capillary_forces(HELD_DIMS, f, &|face| {
+                0.5 + 0.5 * face_hash(face)
+            }));
+        d.external_forces_changed();
+        let out = DynamicRelaxation::new(1e-13, 1_000_000, 10, 0)
+            .relax(&mut d, &mut |_, _, _| panic!("unbreakable"));
+        assert!(out.converged, "{over:?}: {out:?}");
+        d.step_with(true);
+        let c = centroid(&d);
+        let (mut reaction, mut dead) = ([0.0; 3], [0.0; 3]);
+        for p in 0..d.lattice.particle_count {
+            let r = sub(d.lattice.position_m(p), c);
+            let u = d.particles.displacement_m[p];
+            reaction = add(reaction, cross(r, d.particles.net_force_n[p]));
+            dead = add(dead, cross(u, d.particles.external_force_n[p]));
+        }
+        let size = dot(dead, dead).sqrt();
+        let miss = dot(sub(reaction, dead), sub(reaction, dead)).sqrt();
+        eprintln!(
+            "{over:?}: {} steps; dead-load moment {size:e} N m, support − dead {miss:e}",
+            out.steps
+        );
+        if !over.is_empty() {
+            assert!(miss < 0.05 * size, "{over:?}: {miss:e} vs {size:e}");
+        }
+    }
+}
+
+#[test]
 fn the_static_engine_holds_a_repeated_frame() {
     // Law: an equilibrium solved again under the same load is the same
     // equilibrium — the static engine's held-load case.

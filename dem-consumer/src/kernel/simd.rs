@@ -154,12 +154,22 @@ fn group<const VISC: bool>(
             scale3(s, n, s.mul_f64x4(k(h.pb_twist_minus_bend_dt), dwn)),
         ),
     );
-    let m_n = dot3(s, mb_on, n);
-    let ms_sq = s.sub_f64x4(dot3(s, mb_on, mb_on), s.mul_f64x4(m_n, m_n));
+    // What counts toward the strength (see `super::slot_forces`).
+    let (c_n, c_s, c_m) = if h.locked {
+        (
+            s.sub_f64x4(fb_n_on, load1(&r.slots.locked_normal[g.clone()])),
+            sub3(s, fb_s_on, load(s, &r.slots.locked_shear[g.clone()])),
+            sub3(s, mb_on, load(s, &r.slots.locked_moment[g.clone()])),
+        )
+    } else {
+        (fb_n_on, fb_s_on, mb_on)
+    };
+    let m_n = dot3(s, c_m, n);
+    let ms_sq = s.sub_f64x4(dot3(s, c_m, c_m), s.mul_f64x4(m_n, m_n));
     // `ParallelBond::check` without its rare branch.
-    let fs_sq = dot3(s, fb_s_on, fb_s_on);
+    let fs_sq = dot3(s, c_s, c_s);
     let (k_i, k_j, inv_a) = (pb.radius_over_inertia, pb.radius_over_polar, pb.inv_area_m2);
-    let sigma_room = s.add_f64x4(k(pb.normal_strength_pa), s.mul_f64x4(fb_n_on, k(inv_a)));
+    let sigma_room = s.add_f64x4(k(pb.normal_strength_pa), s.mul_f64x4(c_n, k(inv_a)));
     let normal = s.or_m64x4(
         s.cmp_le_f64x4(sigma_room, zero),
         s.cmp_ge_f64x4(
@@ -265,6 +275,13 @@ fn mask_bits(s: Avx2, m: m64x4) -> i32 {
 #[inline(always)]
 fn neg(s: Avx2, a: f64x4) -> f64x4 {
     s.xor_f64x4(a, s.splat_f64x4(-0.0))
+}
+
+/// Four consecutive scalars as one lane vector.
+#[inline(always)]
+fn load1(v: &[f64]) -> f64x4 {
+    let a: [f64; 4] = v[..4].try_into().expect("four lanes");
+    cast(a)
 }
 
 /// Four consecutive vectors `[a, b, c, d]` as lanes `[x, y, z]`.

@@ -1,9 +1,13 @@
 //! Runs a case of Kharaghani, Metzger & Tsotsas (2011) end to end and
 //! prints our numbers beside the paper's:
 //!
-//! `cargo run --release -p tests --bin reproduce -- <fig6|table2|fig11-12|table3|fig14|all>`
+//! `cargo run --release -p tests --bin reproduce -- <fig6|table2|fig11-12|table3|fig14|all>
+//! [--set KEY=VALUE]… [--drying-set KEY=VALUE]… [--tag NAME]`
 //!
-//! Recordings, outputs and PNG plots go to `out/reproduce/<case>/`.
+//! `--set` overrides a material key of every replay (after the case's own
+//! settings), `--drying-set` a scene key of every drying (e.g.
+//! `forces.scale_n=3.53e-7`). Recordings, outputs and PNG plots go to
+//! `out/reproduce/<case>/`, or `out/reproduce/<case>-<NAME>/` with `--tag`.
 
 use std::process::ExitCode;
 
@@ -19,8 +23,70 @@ const PAPER_FIRST_PERIOD_END: f64 = 0.75;
 
 const SATURATIONS: [f64; 10] = [1.0, 0.95, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2];
 
+/// The options after the case name.
+#[derive(Default)]
+struct Options {
+    drying: Vec<String>,
+    mechanics: Vec<String>,
+    tag: Option<String>,
+}
+
+static OPTIONS: std::sync::OnceLock<Options> = std::sync::OnceLock::new();
+
+fn options() -> &'static Options {
+    OPTIONS.get_or_init(Options::default)
+}
+
+fn parse_options(args: &[String]) -> Result<Options, String> {
+    let mut o = Options::default();
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        let mut value = || it.next().cloned().ok_or(format!("{a} needs a value"));
+        match a.as_str() {
+            "--set" => o.mechanics.push(value()?),
+            "--drying-set" => o.drying.push(value()?),
+            "--tag" => o.tag = Some(value()?),
+            other => return Err(format!("unknown option {other:?}")),
+        }
+    }
+    Ok(o)
+}
+
+/// The case's output directory (emptied), with the `--tag` suffix.
+fn out_dir(case: &str) -> std::path::PathBuf {
+    match &options().tag {
+        Some(t) => case_dir(&format!("{case}-{t}")),
+        None => case_dir(case),
+    }
+}
+
+/// A case's scene overrides followed by the `--drying-set` ones.
+fn drying(overrides: &[String]) -> Vec<String> {
+    overrides.iter().chain(&options().drying).cloned().collect()
+}
+
+/// A case's consumer arguments followed by the `--set` ones.
+fn mechanics(args: &[String]) -> Vec<String> {
+    let mut v = args.to_vec();
+    for s in &options().mechanics {
+        v.push("--set".into());
+        v.push(s.clone());
+    }
+    v
+}
+
 fn main() -> ExitCode {
-    let case = std::env::args().nth(1).unwrap_or_default();
+    let args: Vec<String> = std::env::args().collect();
+    let case = args.get(1).cloned().unwrap_or_default();
+    match parse_options(args.get(2..).unwrap_or_default()) {
+        Ok(o) => {
+            let _ = OPTIONS.set(o);
+        }
+        Err(e) => {
+            eprintln!("reproduce: {e}");
+            return ExitCode::from(2);
+        }
+    }
     match case.as_str() {
         "fig6" => fig6(),
         "table2" => table2(),
@@ -46,7 +112,7 @@ fn main() -> ExitCode {
 
 /// Normalised drying rate vs network saturation for each liquid regime.
 fn fig6() {
-    let dir = case_dir("fig6");
+    let dir = out_dir("fig6");
     println!("\nFig. 6: normalised drying rate vs network saturation (5×5×10, 103 ± 1 nm)");
     let mut curves = Vec::new();
     for (regime, scene) in [
@@ -54,7 +120,11 @@ fn fig6() {
         ("water", "fig6-water-viscous"),
         ("immobile", "fig8-immobile"),
     ] {
-        let stats = produce(&scene_path(scene), &[], &dir.join(format!("{regime}.mcap")));
+        let stats = produce(
+            &scene_path(scene),
+            &drying(&[]),
+            &dir.join(format!("{regime}.mcap")),
+        );
         let first_end = stats
             .iter()
             .find(|s| s.period == DryingPeriod::Second)
@@ -130,17 +200,17 @@ fn swept_value(s: &RunSummary) -> f64 {
 
 /// Cracks per period and kind for four bond strengths, nonviscous drying.
 fn table2() {
-    let dir = case_dir("table2");
+    let dir = out_dir("table2");
     let rec = dir.join("drying.mcap");
-    produce(&scene_path("table2-strength-sweep"), &[], &rec);
+    produce(&scene_path("table2-strength-sweep"), &drying(&[]), &rec);
     let mut runs: Vec<(std::path::PathBuf, RunSummary)> = consume(
         &rec,
-        &[
+        &mechanics(&[
             "--material".into(),
             material_path("stiff-alumina").display().to_string(),
             "--sweep".into(),
             "bond.strength_pa=4e3,8e3,1.6e4,2e4".into(),
-        ],
+        ]),
         &dir.join("runs"),
     )
     .into_iter()
@@ -230,7 +300,7 @@ fn table2() {
 /// (Fig. 12) drying, Table 1 material, with the paper's relaxation and
 /// with exact equilibrium per frame; cumulative cracks vs saturation.
 fn fig11_12() {
-    let dir = case_dir("fig11-12");
+    let dir = out_dir("fig11-12");
     // Paper, Results text: 15 normal + 66 shear (Fig. 11), 12 + 42 (Fig. 12).
     let cases = [
         ("nonviscous", "fig7-nonviscous", [15u64, 66]),
@@ -250,16 +320,16 @@ fn fig11_12() {
     let mut series = Vec::new();
     for (regime, scene, paper) in cases {
         let rec = dir.join(format!("{regime}.mcap"));
-        produce(&scene_path(scene), &[], &rec);
+        produce(&scene_path(scene), &drying(&[]), &rec);
         for (label, engine) in engines {
             let (out, s) = consume(
                 &rec,
-                &[
+                &mechanics(&[
                     "--material".into(),
                     material_path("stiff-alumina").display().to_string(),
                     "--set".into(),
                     format!("relaxation.engine=\"{engine}\""),
-                ],
+                ]),
                 &dir.join(format!("{regime}-{engine}")),
             )
             .remove(0);
@@ -305,7 +375,7 @@ fn fig11_12() {
 
 /// Mean ± std of crack counts over 10 seeds, 10×10×20, both regimes.
 fn table3() {
-    let dir = case_dir("table3");
+    let dir = out_dir("table3");
     println!("\nTable 3: cracks over 10 seeds, 10×10×20 (paper: mean ± std)");
     let paper = [
         (
@@ -322,19 +392,19 @@ fn table3() {
             let rec = dir.join(format!("{regime}-seed{seed}.mcap"));
             produce(
                 &scene_path("table3-monte-carlo"),
-                &[
+                &drying(&[
                     format!("liquid.regime=\"{regime}\""),
                     format!("network.seed={seed}"),
-                ],
+                ]),
                 &rec,
             );
             let out = dir.join(format!("{regime}-seed{seed}"));
             let (_, s) = consume(
                 &rec,
-                &[
+                &mechanics(&[
                     "--material".into(),
                     material_path("stiff-alumina").display().to_string(),
-                ],
+                ]),
                 &out,
             )
             .remove(0);
@@ -393,17 +463,17 @@ fn table3() {
 /// Soft gel: full capillary forces at once, then released as the surface
 /// dries: volume change over time, no cracks.
 fn fig14() {
-    let dir = case_dir("fig14");
+    let dir = out_dir("fig14");
     let rec = dir.join("drying.mcap");
-    produce(&scene_path("fig14-soft-shrinkage"), &[], &rec);
+    produce(&scene_path("fig14-soft-shrinkage"), &drying(&[]), &rec);
     let (out, s) = consume(
         &rec,
-        &[
+        &mechanics(&[
             "--material".into(),
             material_path("soft-gel").display().to_string(),
             "--set".into(),
             "outputs.snapshot_every_frames=1".into(),
-        ],
+        ]),
         &dir.join("runs"),
     )
     .remove(0);
