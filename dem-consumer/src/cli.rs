@@ -12,6 +12,8 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, sync_channel};
 use std::time::Duration;
 
 use clap::Parser;
+use protocol::output::End;
+use protocol::stdio::eprint;
 use protocol::{Message, MessageSink, RunSummary};
 
 use crate::error::DemError;
@@ -78,6 +80,11 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
         .map(|s| Sweep::parse(s))
         .collect::<Result<Vec<_>, _>>()?;
     let sets = expand(&bases, &sweeps)?;
+    // Every value that does not depend on the recording: a bad one is a
+    // set-up error, before any input or output is opened.
+    for m in &sets {
+        m.validate()?;
+    }
     let targets: Vec<String> = match (&cli.out, &cli.out_dir) {
         (Some(out), None) => {
             if sets.len() != 1 {
@@ -88,23 +95,31 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
             }
             vec![out.clone()]
         }
-        (None, Some(dir)) => {
-            std::fs::create_dir_all(dir).map_err(|e| {
-                DemError::Usage(format!("cannot create --out-dir {}: {e}", dir.display()))
-            })?;
-            sets.iter()
-                .map(|m| dir.join(file_name(&m.name)).display().to_string())
-                .collect()
-        }
+        (None, Some(dir)) => sets
+            .iter()
+            .map(|m| dir.join(file_name(&m.name)).display().to_string())
+            .collect(),
         _ => return Err(DemError::Usage("give --out PATH or --out-dir DIR".into())),
     };
+    let mut inputs = vec![End::input(&cli.input)];
+    inputs.extend(cli.materials.iter().map(|p| End::Path(p)));
+    let outputs: Vec<End> = targets.iter().map(|t| End::output(t)).collect();
+    protocol::output::refuse_inputs_as_outputs(&inputs, &outputs)?;
     let total_threads = cli
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .max(1);
     let kernel_threads = (total_threads / sets.len()).max(1);
     protocol::interrupt::install()?;
-    // Open every output before reading: a bad path fails before any work.
+    // The input first, then every output, before any work: a missing input
+    // or a bad output path fails with nothing written (and an output file
+    // appears under its name only once finished, see `McapSink`).
+    let source = protocol::transport::open_source(&cli.input)?;
+    if let Some(dir) = &cli.out_dir {
+        std::fs::create_dir_all(dir).map_err(|e| {
+            DemError::Usage(format!("cannot create --out-dir {}: {e}", dir.display()))
+        })?;
+    }
     let mut sinks = Vec::new();
     for t in &targets {
         sinks.push(protocol::transport::open_sink(t)?);
@@ -117,23 +132,24 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
             .map(|(s, b)| Box::new(ProgressSink::new(s, b)) as Box<dyn MessageSink>)
             .collect();
     }
-    let source = protocol::transport::open_source(&cli.input)?;
     // Also for one set: the reader thread may block in a read of a live
     // pipe while the replay still notices an interrupt.
     let summaries = fan_out(source, &sets, sinks, kernel_threads, !cli.no_timing);
     let mut code = 0;
     for (s, target) in summaries.iter().zip(&targets) {
         if s.status != COMPLETE {
-            eprintln!("dem-consumer: {}: {}", s.material, s.status);
             code = if protocol::interrupt::requested() {
                 protocol::interrupt::exit_code()
             } else {
                 1
             };
+            if eprint(&format!("dem-consumer: {}: {}\n", s.material, s.status)).is_err() {
+                code = code.max(1);
+            }
         }
         if !cli.quiet {
-            eprintln!(
-                "{}: {} frames, {} DEM steps (Δt = {:.3e} s), cracks {} normal + {} shear = {} of {} bonds ({:.1} %), {:.2} s → {}",
+            let line = format!(
+                "{}: {} frames, {} DEM steps (Δt = {:.3e} s), cracks {} normal + {} shear = {} of {} bonds ({:.1} %), {:.2} s → {}\n",
                 s.material,
                 s.frames,
                 s.dem_steps_total,
@@ -146,6 +162,11 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
                 s.wall_time_s,
                 target
             );
+            // A summary that cannot be printed (stderr full or closed) is
+            // a failed run, never a panic.
+            if eprint(&line).is_err() {
+                code = code.max(1);
+            }
         }
     }
     Ok(code)

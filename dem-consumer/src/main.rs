@@ -3,12 +3,19 @@
 use clap::Parser;
 
 fn main() {
-    let cli = dem_consumer::cli::Cli::parse();
+    let cli = parse_args();
     match dem_consumer::cli::run(cli) {
         Ok(code) => std::process::exit(code),
         Err(e) => {
-            eprintln!("dem-consumer: {e}");
+            protocol::stdio::report("dem-consumer", &e);
             std::process::exit(2);
         }
     }
+}
+
+/// The command line, or the exit after help, version or a usage error
+/// printed by the parser.
+fn parse_args() -> dem_consumer::cli::Cli {
+    dem_consumer::cli::Cli::try_parse()
+        .unwrap_or_else(|e| protocol::stdio::exit_after_parser_output(e.print(), e.exit_code()))
 }

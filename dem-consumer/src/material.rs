@@ -404,6 +404,20 @@ impl MaterialSource {
             })
     }
 
+    /// Checks every value that does not depend on a recording (all but the
+    /// particle radius's agreement with the header), so that a bad value
+    /// is refused at set-up, naming the file and key.
+    pub fn validate(&self) -> Result<(), DemError> {
+        let f = self.file()?;
+        // The file's own radius and a unit force scale stand in for the
+        // recording's: they pass the checks that compare with it.
+        let radius = match f.particle_radius_m {
+            Some(r) => positive(&self.path, "particle_radius_m", r)?,
+            None => 1.0,
+        };
+        resolve(&f, &self.name, &self.path, radius, 1.0).map(|_| ())
+    }
+
     /// Validate and resolve against the recording's radius and force scale.
     pub fn resolve(&self, header_radius_m: f64, force_scale_n: f64) -> Result<Material, DemError> {
         resolve(

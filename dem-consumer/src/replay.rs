@@ -9,7 +9,8 @@
 //! `outputs.snapshot_every_frames`, and the last frame if
 //! `outputs.snapshot_last`); finally one `RunSummary` whose `status` is
 //! "complete" or why the run stopped. Whatever was computed before an error
-//! is written and the output is finalised.
+//! is written and the output is finalised. When writing the output fails,
+//! the summary returned (not the one written) says so.
 
 use std::time::Instant;
 
@@ -148,11 +149,13 @@ pub fn replay_with(
             e.time_s = 0.0;
         }
     }
-    if let Err(e) = sink.write(&Message::Summary(summary.clone())) {
-        eprintln!("{}: cannot write the run summary: {e}", material.name);
-    }
-    if let Err(e) = sink.finish() {
-        eprintln!("{}: cannot finalise the output: {e}", material.name);
+    // A run whose output is lost (a full disk, a closed pipe) is not
+    // complete: the summary returned says so, though the written one could
+    // not.
+    let wrote = sink.write(&Message::Summary(summary.clone()));
+    let finished = sink.finish();
+    if let Err(e) = wrote.and(finished) {
+        summary.status = format!("{}; output error: {e}", summary.status);
     }
     summary
 }

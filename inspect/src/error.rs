@@ -21,6 +21,13 @@ pub enum InspectError {
     Mcap { path: String, reason: String },
     #[error("{path}: cannot draw the figure: {reason}")]
     Plot { path: String, reason: String },
+    /// An output (file, directory, stdout) could not be written.
+    #[error("cannot write {path}: {source}")]
+    Output {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
     /// A command-line value that cannot be used.
     #[error("{0}")]
     Usage(String),
@@ -38,6 +45,33 @@ impl InspectError {
         InspectError::Io {
             path: path.display().to_string(),
             source,
+        }
+    }
+
+    pub fn output(path: &std::path::Path, source: std::io::Error) -> Self {
+        InspectError::Output {
+            path: path.display().to_string(),
+            source,
+        }
+    }
+
+    /// A failure of the protocol's output helpers (creating, committing a
+    /// file; printing) as an output error; a refusal stays what it is.
+    pub fn writing(e: protocol::ProtocolError) -> Self {
+        match e {
+            protocol::ProtocolError::Io { path, source } => InspectError::Output { path, source },
+            other => InspectError::Read(other),
+        }
+    }
+
+    /// Exit status of the binary: 1 when an output could not be written
+    /// or drawn, 2 for bad input (a recording, file or option value that
+    /// cannot be used, or an output that is an input; refused before any
+    /// output is written).
+    pub fn exit_status(&self) -> u8 {
+        match self {
+            InspectError::Output { .. } | InspectError::Plot { .. } => 1,
+            _ => 2,
         }
     }
 

@@ -36,7 +36,7 @@ pub struct FigureReport {
 /// Writes every figure the recording has data for into `dir` (created if
 /// missing); `at` are the network saturations of the slices.
 pub fn write_figures(rec: &Recording, dir: &Path, at: &[f64]) -> Result<FigureReport> {
-    std::fs::create_dir_all(dir).map_err(|e| InspectError::io(dir, e))?;
+    std::fs::create_dir_all(dir).map_err(|e| InspectError::output(dir, e))?;
     let frames = timeline::frames(rec);
     let mut report = FigureReport::default();
     let mut note = |r: Result<Option<PathBuf>>, what: &str| -> Result<()> {

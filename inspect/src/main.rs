@@ -1,12 +1,13 @@
 //! `pnm-inspect`: look at a recording without a viewer (info, PNG figures),
 //! or prepare it for one (ParaView time series, Foxglove scene).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use inspect::scene::SceneOptions;
 use inspect::{InspectError, Recording};
+use protocol::output::End;
 
 #[derive(Parser)]
 #[command(
@@ -67,22 +68,53 @@ enum Command {
     },
 }
 
+/// Exit status: 0 done, 2 bad input (refused before any output is
+/// written), 1 an output could not be written (stdout included).
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = parse_args();
     match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("pnm-inspect: {e}");
-            ExitCode::FAILURE
+            protocol::stdio::report("pnm-inspect", &e);
+            ExitCode::from(e.exit_status())
         }
     }
+}
+
+fn print(text: &str) -> Result<(), InspectError> {
+    protocol::stdio::print(text).map_err(InspectError::writing)
+}
+
+fn eprint(text: &str) -> Result<(), InspectError> {
+    protocol::stdio::eprint(text).map_err(InspectError::writing)
+}
+
+/// Names of the files `plot` writes into its directory.
+fn is_figure(name: &str) -> bool {
+    name.ends_with(".png")
+}
+
+/// Names of the files `export-vtk` writes into its directory.
+fn is_vtk(name: &str) -> bool {
+    name.ends_with(".vtp") || name == "run.pvd"
+}
+
+/// Refuses an input that sits in `dir` under a name the command writes.
+fn refuse_inputs_in(
+    inputs: &[PathBuf],
+    dir: &Path,
+    writes: fn(&str) -> bool,
+) -> Result<(), InspectError> {
+    let ends: Vec<End> = inputs.iter().map(|p| End::Path(p)).collect();
+    protocol::output::refuse_inputs_in_output_dir(&ends, dir, writes)?;
+    Ok(())
 }
 
 fn run(command: Command) -> Result<(), InspectError> {
     match command {
         Command::Info { recording, json } => {
             let info = inspect::info::info(&recording)?;
-            print!("{}", if json { info.to_json() } else { info.to_text() });
+            print(&if json { info.to_json() } else { info.to_text() })?;
         }
         Command::Plot {
             recording,
@@ -95,13 +127,15 @@ fn run(command: Command) -> Result<(), InspectError> {
                     "--at {bad}: a network saturation is between 0 and 1"
                 )));
             }
-            let rec = Recording::open_all(&with(recording, also))?;
+            let inputs = with(recording, also);
+            refuse_inputs_in(&inputs, &out, is_figure)?;
+            let rec = Recording::open_all(&inputs)?;
             let report = inspect::figures::write_figures(&rec, &out, &at)?;
             for p in &report.written {
-                println!("wrote {}", p.display());
+                print(&format!("wrote {}\n", p.display()))?;
             }
             for s in &report.skipped {
-                eprintln!("skipped {s}");
+                eprint(&format!("skipped {s}\n"))?;
             }
         }
         Command::ExportVtk {
@@ -110,14 +144,16 @@ fn run(command: Command) -> Result<(), InspectError> {
             every,
             also,
         } => {
-            let rec = Recording::open_all(&with(recording, also))?;
+            let inputs = with(recording, also);
+            refuse_inputs_in(&inputs, &dir, is_vtk)?;
+            let rec = Recording::open_all(&inputs)?;
             let r = inspect::paraview::export(&rec, &dir, every.max(1))?;
-            println!(
-                "wrote {} ({} frames, {} files)",
+            print(&format!(
+                "wrote {} ({} frames, {} files)\n",
                 r.pvd.display(),
                 r.frames,
                 r.files
-            );
+            ))?;
         }
         Command::Scene {
             input,
@@ -131,8 +167,8 @@ fn run(command: Command) -> Result<(), InspectError> {
                 metres_per_unit: unit_m,
             };
             let r = inspect::scene::write_scene_copy(&input, &also, &output, &opts)?;
-            println!(
-                "wrote {}: {} messages copied, {} scene updates on {}{}",
+            print(&format!(
+                "wrote {}: {} messages copied, {} scene updates on {}{}\n",
                 r.output.display(),
                 r.copied,
                 r.updates,
@@ -142,7 +178,7 @@ fn run(command: Command) -> Result<(), InspectError> {
                 } else {
                     String::new()
                 }
-            );
+            ))?;
         }
     }
     Ok(())
@@ -151,4 +187,11 @@ fn run(command: Command) -> Result<(), InspectError> {
 fn with(first: PathBuf, mut also: Vec<PathBuf>) -> Vec<PathBuf> {
     also.insert(0, first);
     also
+}
+
+/// The command line, or the exit after help, version or a usage error
+/// printed by the parser.
+fn parse_args() -> Cli {
+    Cli::try_parse()
+        .unwrap_or_else(|e| protocol::stdio::exit_after_parser_output(e.print(), e.exit_code()))
 }

@@ -48,7 +48,7 @@ pub fn export(rec: &Recording, dir: &Path, every: usize) -> Result<ExportReport>
              /dem/crack_counts messages)",
         ));
     }
-    std::fs::create_dir_all(dir).map_err(|e| InspectError::io(dir, e))?;
+    std::fs::create_dir_all(dir).map_err(|e| InspectError::output(dir, e))?;
     let l = &rec.lattice;
     let n = l.particle_count();
     let bonds = l.bonds();

@@ -38,6 +38,7 @@ use std::path::{Path, PathBuf};
 
 use mcap::records::MessageHeader;
 use protocol::CrackKind;
+use protocol::output::{End, PendingFile};
 
 use crate::foxglove::*;
 use crate::raw;
@@ -296,20 +297,20 @@ pub struct SceneReport {
 /// Copies `input` to `output` and adds the scene; `also` are further files
 /// of the same run whose content the scene may use (e.g. the producer's
 /// recording next to the consumer's output) but which are not copied.
+/// An `output` that is `input` or one of `also` (same file, however the
+/// path is spelled or linked) is refused before anything is read; the
+/// output appears under its name only once complete.
 pub fn write_scene_copy(
     input: &Path,
     also: &[PathBuf],
     output: &Path,
     opts: &SceneOptions,
 ) -> Result<SceneReport> {
-    if let (Ok(a), Ok(b)) = (input.canonicalize(), output.canonicalize())
-        && a == b
-    {
-        return Err(InspectError::Usage(format!(
-            "{}: the output would overwrite the input; name another file",
-            output.display()
-        )));
-    }
+    let inputs: Vec<End> = std::iter::once(input)
+        .chain(also.iter().map(PathBuf::as_path))
+        .map(End::Path)
+        .collect();
+    protocol::output::refuse_inputs_as_outputs(&inputs, &[End::Path(output)])?;
     let mut paths = vec![input.to_path_buf()];
     paths.extend_from_slice(also);
     let rec = Recording::open_all(&paths)?;
@@ -323,9 +324,11 @@ pub fn write_scene_copy(
         })
         .collect::<Result<_>>()?;
 
-    let out_name = output.display().to_string();
-    let mcap_err = |e: mcap::McapError| InspectError::mcap(&out_name, e);
-    let file = File::create(output).map_err(|e| InspectError::io(output, e))?;
+    let mcap_err = |e: mcap::McapError| match e {
+        mcap::McapError::Io(e) => InspectError::output(output, e),
+        other => InspectError::output(output, std::io::Error::other(other)),
+    };
+    let (out_file, file) = PendingFile::create(output).map_err(InspectError::writing)?;
     let mut w = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
         .library(concat!(
@@ -406,7 +409,9 @@ pub fn write_scene_copy(
     }
     w.finish().map_err(mcap_err)?;
     let mut inner = w.into_inner();
-    std::io::Write::flush(&mut inner).map_err(|e| InspectError::io(output, e))?;
+    std::io::Write::flush(&mut inner).map_err(|e| InspectError::output(output, e))?;
+    drop(inner);
+    out_file.commit().map_err(InspectError::writing)?;
     Ok(SceneReport {
         output: output.to_path_buf(),
         copied,

@@ -4,7 +4,6 @@
 //! here knows about recordings.
 
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::Path;
 
 use crate::{InspectError, Result};
@@ -254,8 +253,6 @@ fn escape(s: &str) -> String {
 }
 
 fn write_file(path: &Path, text: &str) -> Result<()> {
-    let mut f = std::fs::File::create(path).map_err(|e| InspectError::io(path, e))?;
-    f.write_all(text.as_bytes())
-        .and_then(|()| f.flush())
-        .map_err(|e| InspectError::io(path, e))
+    protocol::output::write_file(path, |w| w.write_all(text.as_bytes()))
+        .map_err(InspectError::writing)
 }

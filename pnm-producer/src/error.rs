@@ -56,3 +56,23 @@ pub enum Error {
     #[error(transparent)]
     Protocol(#[from] protocol::ProtocolError),
 }
+
+impl Error {
+    /// True for input the run refuses before it writes anything (scene,
+    /// `--set`, radii file, an output path that cannot be used); false for
+    /// a failure while running (the physics, writing the recording).
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            Error::Io { .. }
+            | Error::Scene { .. }
+            | Error::Override { .. }
+            | Error::UnknownKey { .. }
+            | Error::InvalidValue { .. }
+            | Error::NoDrying { .. }
+            | Error::RadiiFile { .. }
+            | Error::RadiiCount { .. } => true,
+            Error::Protocol(e) => matches!(e, protocol::ProtocolError::SameFile { .. }),
+            Error::Solver(_) | Error::Stalled { .. } => false,
+        }
+    }
+}

@@ -1,9 +1,14 @@
 //! `pnm-producer`: dries a pore network and writes capillary-force frames
 //! (MCAP file or live stream). Thin: parsing, progress and exit codes; the
 //! library does the work.
+//!
+//! Exit status: 0 done; 2 bad input (scene, `--set`, radii file, an output
+//! that is an input or cannot be created), refused before any output is
+//! touched; 1 a failure during the run (a write error, the physics);
+//! 130/143 interrupted.
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -12,6 +17,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use pnm_producer::scene::DEFAULT_SCENE_TOML;
 use pnm_producer::{Error, Observer, Progress, Scene};
 use protocol::DryingPeriod;
+use protocol::output::End;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -74,34 +80,59 @@ impl Observer for Terminal {
     }
 }
 
+/// Bad input (before anything is written).
+const EXIT_BAD_INPUT: u8 = 2;
+/// A failure while running.
+const EXIT_FAILED: u8 = 1;
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    if cli.print_default_scene {
-        print!("{DEFAULT_SCENE_TOML}");
-        return ExitCode::SUCCESS;
-    }
+    let cli = parse_args();
     match real_main(&cli) {
         Ok(code) => code,
-        Err(e) => {
-            eprintln!("pnm-producer: error: {e}");
-            ExitCode::FAILURE
+        Err((code, e)) => {
+            protocol::stdio::report("pnm-producer: error", &e);
+            ExitCode::from(code)
         }
     }
 }
 
-fn real_main(cli: &Cli) -> Result<ExitCode, Error> {
+/// Failures come with their exit status.
+fn real_main(cli: &Cli) -> Result<ExitCode, (u8, Error)> {
+    let bad_input = |e: Error| (EXIT_BAD_INPUT, e);
+    let failed = |e: Error| {
+        let code = if e.is_bad_input() {
+            EXIT_BAD_INPUT
+        } else {
+            EXIT_FAILED
+        };
+        (code, e)
+    };
+    if cli.print_default_scene {
+        protocol::stdio::print(DEFAULT_SCENE_TOML).map_err(|e| failed(e.into()))?;
+        return Ok(ExitCode::SUCCESS);
+    }
     let mut overrides = cli.set.clone();
     if let Some(seed) = cli.seed {
         overrides.push(format!("network.seed={seed}"));
     }
-    let scene = Scene::load(cli.scene.as_deref(), &overrides)?;
+    let scene = Scene::load(cli.scene.as_deref(), &overrides).map_err(bad_input)?;
     if cli.print_scene {
-        print!("{}", scene.to_toml());
+        protocol::stdio::print(&scene.to_toml()).map_err(|e| failed(e.into()))?;
         return Ok(ExitCode::SUCCESS);
     }
     let out = cli.out.as_deref().unwrap_or("-");
-    protocol::interrupt::install()?;
-    let mut sink = protocol::transport::open_sink(out)?;
+    let mut inputs: Vec<End> = cli.scene.iter().map(|p| End::Path(p)).collect();
+    inputs.extend(
+        scene
+            .network
+            .radii_file
+            .iter()
+            .map(|p| End::Path(Path::new(p))),
+    );
+    protocol::output::refuse_inputs_as_outputs(&inputs, &[End::output(out)])
+        .map_err(|e| bad_input(e.into()))?;
+    protocol::interrupt::install().map_err(|e| failed(e.into()))?;
+    let mut sink = protocol::transport::open_sink(out).map_err(|e| bad_input(e.into()))?;
     let bar = (!cli.quiet && std::io::stderr().is_terminal()).then(|| {
         let bar = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr());
         bar.set_style(
@@ -121,7 +152,7 @@ fn real_main(cli: &Cli) -> Result<ExitCode, Error> {
     if let Some(bar) = &term.bar {
         bar.finish_and_clear();
     }
-    let end = result?;
+    let end = result.map_err(failed)?;
     if !cli.quiet {
         let [px, py, pz] = scene.lattice.particles;
         let first = match term.first_period_end {
@@ -142,10 +173,10 @@ fn real_main(cli: &Cli) -> Result<ExitCode, Error> {
                 }
             })
             .collect();
-        eprintln!(
+        protocol::stdio::eprint(&format!(
             "pnm-producer: {status} — {px}×{py}×{pz} particles, {regime} liquid: {events} events over \
              {time:.4e} s of drying (final saturation {sat:.3e}); {first}; {solves} vapour solves; \
-             {frames} frames written to {out}; wall time {wall:.3} s; work: {effects}.",
+             {frames} frames written to {out}; wall time {wall:.3} s; work: {effects}.\n",
             status = end.status,
             regime = scene.liquid.regime.name(),
             events = end.events,
@@ -156,7 +187,8 @@ fn real_main(cli: &Cli) -> Result<ExitCode, Error> {
             out = if out == "-" { "stdout" } else { out },
             wall = end.wall_time_s,
             effects = effects.join(", "),
-        );
+        ))
+        .map_err(|e| failed(e.into()))?;
     }
     if end.status == "interrupted" {
         return Ok(ExitCode::from(
@@ -164,4 +196,11 @@ fn real_main(cli: &Cli) -> Result<ExitCode, Error> {
         ));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The command line, or the exit after help, version or a usage error
+/// printed by the parser.
+fn parse_args() -> Cli {
+    Cli::try_parse()
+        .unwrap_or_else(|e| protocol::stdio::exit_after_parser_output(e.print(), e.exit_code()))
 }

@@ -52,6 +52,13 @@ pub enum ProtocolError {
     },
     #[error("{path}: the other end of the channel has gone away")]
     Disconnected { path: String },
+    /// An output path that is one of the run's inputs (same device and
+    /// inode), refused before anything is opened.
+    #[error(
+        "refusing to write {output}: it is the same file as the input {input}, which writing \
+         would overwrite; name another output"
+    )]
+    SameFile { output: String, input: String },
 }
 
 impl ProtocolError {
@@ -72,6 +79,7 @@ impl ProtocolError {
             | ProtocolError::UnsupportedVersion { path, .. }
             | ProtocolError::Encode { path, .. }
             | ProtocolError::Disconnected { path } => *path = name.into(),
+            ProtocolError::SameFile { .. } => {}
             ProtocolError::Decode { path, sequence, .. }
             | ProtocolError::UnexpectedSchema { path, sequence, .. } => {
                 *path = name.into();

@@ -10,15 +10,20 @@
 //! codec) · [`topics`] · [`codec`] (bytes) · [`schema`] (the schema record of
 //! each topic, generated into `schemas/`) · [`transport`] (sink/source
 //! traits; [`transport::mcap`] file and stream, [`transport::channel`](mod@transport::channel)) ·
-//! [`interrupt`] (orderly stop on SIGINT/SIGTERM) · [`period`] · [`time`].
+//! [`interrupt`] (orderly stop on SIGINT/SIGTERM) · [`output`] (output
+//! files renamed into place when complete; an output that is an input
+//! refused) · [`stdio`] (text on stdout/stderr, failures as errors) ·
+//! [`period`] · [`time`].
 
 pub mod codec;
 pub mod error;
 pub mod interrupt;
 pub mod message;
 pub mod messages;
+pub mod output;
 pub mod period;
 pub mod schema;
+pub mod stdio;
 pub mod time;
 pub mod topics;
 pub mod transport;

@@ -561,8 +561,12 @@ fn file_of_a_killed_writer_keeps_its_complete_chunks() {
     }
     // No destructor runs in a killed process: not even the buffer flush.
     std::mem::forget(sink);
-    let bytes = std::fs::read(&path).unwrap();
-    std::fs::remove_file(&path).ok();
+    // A file is renamed into place only when finished: the killed
+    // writer's recording is under the temporary name.
+    assert!(!path.exists());
+    let partial = protocol::output::partial_path(&path).unwrap();
+    let bytes = std::fs::read(&partial).unwrap();
+    std::fs::remove_file(&partial).ok();
     let (got, err) = read_bytes(bytes);
     eprintln!("{} of {} messages, then {err:?}", got.len(), msgs.len());
     assert!(

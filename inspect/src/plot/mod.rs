@@ -237,90 +237,109 @@ pub fn draw_chart(path: &Path, chart: &Chart, series: &[Series]) -> Result<()> {
     let yr = axis_range(&chart.y, all().map(|p| p.1));
     let err = |e: &dyn std::fmt::Display| InspectError::plot(path, e);
 
-    let root = BitMapBackend::new(path, chart.size).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut ctx = ChartBuilder::on(&root)
-        .caption(&chart.title, (FONT, 26))
-        .margin(18)
-        .x_label_area_size(60)
-        .y_label_area_size(90)
-        .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-        .map_err(|e| err(&e))?;
-    let xfmt = move |v: &f64| sx.label(*v, xr.1 - xr.0);
-    let yfmt = move |v: &f64| sy.label(*v, yr.1 - yr.0);
-    ctx.configure_mesh()
-        .x_desc(chart.x.label.as_str())
-        .y_desc(chart.y.label.as_str())
-        .x_label_formatter(&xfmt)
-        .y_label_formatter(&yfmt)
-        .label_style((FONT, 17))
-        .axis_desc_style((FONT, 20))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(|e| err(&e))?;
-    for (x, label) in &chart.x_marks {
-        let Some(t) = sx.forward(*x) else { continue };
-        if !(xr.0..=xr.1).contains(&t) {
-            continue;
-        }
-        let grey = RGBColor(120, 120, 120);
-        ctx.draw_series(DashedLineSeries::new(
-            [(t, yr.0), (t, yr.1)],
-            8,
-            6,
-            grey.stroke_width(2),
-        ))
-        .map_err(|e| err(&e))?;
-        let at = ctx.backend_coord(&(t, yr.1));
-        root.draw(&Text::new(
-            label.clone(),
-            (at.0 + 6, at.1 + 6),
-            (FONT, 16).into_font().color(&grey),
-        ))
-        .map_err(|e| err(&e))?;
-    }
-    let mut labelled = false;
-    for (s, pts) in series.iter().zip(&transformed) {
-        let color = s.color;
-        let style = color.stroke_width(3);
-        let anno = match s.style {
-            SeriesStyle::Line | SeriesStyle::Step => ctx
-                .draw_series(LineSeries::new(pts.iter().copied(), style))
-                .map_err(|e| err(&e))?,
-            SeriesStyle::Dashed => ctx
-                .draw_series(DashedLineSeries::new(pts.iter().copied(), 12, 6, style))
-                .map_err(|e| err(&e))?,
-            SeriesStyle::Markers => ctx
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
-                .map_err(|e| err(&e))?,
-        };
-        if !s.name.is_empty() {
-            labelled = true;
-            let dashed = s.style == SeriesStyle::Dashed;
-            let markers = s.style == SeriesStyle::Markers;
-            anno.label(s.name.as_str()).legend(move |(x, y)| {
-                let e: DynElement<'static, BitMapBackend, (i32, i32)> = if markers {
-                    Circle::new((x + 12, y), 4, color.filled()).into_dyn()
-                } else if dashed {
-                    PathElement::new(vec![(x, y), (x + 8, y)], color.stroke_width(3)).into_dyn()
-                } else {
-                    PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3)).into_dyn()
-                };
-                e
-            });
-        }
-    }
-    if labelled {
-        ctx.configure_series_labels()
-            .position(chart.legend.clone())
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .label_font((FONT, 17))
+    let mut pixels = vec![0u8; chart.size.0 as usize * chart.size.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, chart.size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let mut ctx = ChartBuilder::on(&root)
+            .caption(&chart.title, (FONT, 26))
+            .margin(18)
+            .x_label_area_size(60)
+            .y_label_area_size(90)
+            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+            .map_err(|e| err(&e))?;
+        let xfmt = move |v: &f64| sx.label(*v, xr.1 - xr.0);
+        let yfmt = move |v: &f64| sy.label(*v, yr.1 - yr.0);
+        ctx.configure_mesh()
+            .x_desc(chart.x.label.as_str())
+            .y_desc(chart.y.label.as_str())
+            .x_label_formatter(&xfmt)
+            .y_label_formatter(&yfmt)
+            .label_style((FONT, 17))
+            .axis_desc_style((FONT, 20))
+            .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(|e| err(&e))?;
+        for (x, label) in &chart.x_marks {
+            let Some(t) = sx.forward(*x) else { continue };
+            if !(xr.0..=xr.1).contains(&t) {
+                continue;
+            }
+            let grey = RGBColor(120, 120, 120);
+            ctx.draw_series(DashedLineSeries::new(
+                [(t, yr.0), (t, yr.1)],
+                8,
+                6,
+                grey.stroke_width(2),
+            ))
+            .map_err(|e| err(&e))?;
+            let at = ctx.backend_coord(&(t, yr.1));
+            root.draw(&Text::new(
+                label.clone(),
+                (at.0 + 6, at.1 + 6),
+                (FONT, 16).into_font().color(&grey),
+            ))
+            .map_err(|e| err(&e))?;
+        }
+        let mut labelled = false;
+        for (s, pts) in series.iter().zip(&transformed) {
+            let color = s.color;
+            let style = color.stroke_width(3);
+            let anno = match s.style {
+                SeriesStyle::Line | SeriesStyle::Step => ctx
+                    .draw_series(LineSeries::new(pts.iter().copied(), style))
+                    .map_err(|e| err(&e))?,
+                SeriesStyle::Dashed => ctx
+                    .draw_series(DashedLineSeries::new(pts.iter().copied(), 12, 6, style))
+                    .map_err(|e| err(&e))?,
+                SeriesStyle::Markers => ctx
+                    .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                    .map_err(|e| err(&e))?,
+            };
+            if !s.name.is_empty() {
+                labelled = true;
+                let dashed = s.style == SeriesStyle::Dashed;
+                let markers = s.style == SeriesStyle::Markers;
+                anno.label(s.name.as_str()).legend(move |(x, y)| {
+                    let e: DynElement<'static, BitMapBackend, (i32, i32)> = if markers {
+                        Circle::new((x + 12, y), 4, color.filled()).into_dyn()
+                    } else if dashed {
+                        PathElement::new(vec![(x, y), (x + 8, y)], color.stroke_width(3)).into_dyn()
+                    } else {
+                        PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
+                            .into_dyn()
+                    };
+                    e
+                });
+            }
+        }
+        if labelled {
+            ctx.configure_series_labels()
+                .position(chart.legend.clone())
+                .background_style(WHITE.mix(0.85))
+                .border_style(RGBColor(160, 160, 160))
+                .label_font((FONT, 17))
+                .draw()
+                .map_err(|e| err(&e))?;
+        }
+        root.present().map_err(|e| err(&e))?;
     }
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+    save_png(path, &pixels, chart.size)
+}
+
+/// Encodes RGB pixels as PNG at `path`, renamed into place once complete
+/// ([`protocol::output::write_file`]).
+pub(crate) fn save_png(path: &Path, rgb: &[u8], (width, height): (u32, u32)) -> Result<()> {
+    use image::ImageEncoder;
+    protocol::output::write_file(path, |out| {
+        image::codecs::png::PngEncoder::new(out)
+            .write_image(rgb, width, height, image::ColorType::Rgb8)
+            .map_err(|e| match e {
+                image::ImageError::IoError(e) => e,
+                other => std::io::Error::other(other),
+            })
+    })
+    .map_err(InspectError::writing)
 }
 
 /// Range of an axis in transformed units: the fixed one, or the data's

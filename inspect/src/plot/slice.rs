@@ -6,7 +6,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{FONT, RGBAColor, ensure_fonts, tick};
+use super::{FONT, RGBAColor, ensure_fonts, save_png, tick};
 use crate::{InspectError, Result};
 
 /// What to draw, in data units.
@@ -94,100 +94,103 @@ pub fn slice_chart(path: &Path, slice: &Slice<'_>, items: &[Item]) -> Result<()>
     let width = plot_w + Y_AREA_PX + 2 * MARGIN_PX + PANEL_PX;
     let height = (plot_h + X_AREA_PX + 2 * MARGIN_PX + CAPTION_PX).max(420);
 
-    let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    // The title spans the image (it is often wider than the map).
-    let body = root.titled(&slice.title, (FONT, 22)).map_err(|e| err(&e))?;
-    let (left, right) = body.split_horizontally(width - PANEL_PX);
-    let mut ctx = ChartBuilder::on(&left)
-        .margin(MARGIN_PX)
-        .x_label_area_size(X_AREA_PX)
-        .y_label_area_size(Y_AREA_PX)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| err(&e))?;
-    let fmt = |v: &f64| tick(*v);
-    ctx.configure_mesh()
-        .x_desc(slice.x_label.as_str())
-        .y_desc(slice.y_label.as_str())
-        .x_label_formatter(&fmt)
-        .y_label_formatter(&fmt)
-        .label_style((FONT, 16))
-        .axis_desc_style((FONT, 19))
-        .disable_mesh()
-        .draw()
-        .map_err(|e| err(&e))?;
-    let (px_range, _) = ctx.plotting_area().get_pixel_range();
-    let px_per_unit = (px_range.end - px_range.start) as f64 / dx;
-    for item in items {
-        let c = item.color;
-        match item.shape {
-            Shape::Segment { from, to, width_px } => ctx
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![from, to],
-                    c.stroke_width(width_px),
-                )))
-                .map(|_| ()),
-            Shape::Disc {
-                centre,
-                radius,
-                filled,
-            } => {
-                let r = ((radius * px_per_unit).round() as i32).max(1);
-                let style = if filled {
-                    c.filled()
-                } else {
-                    c.stroke_width(1)
-                };
-                ctx.draw_series(std::iter::once(Circle::new(centre, r, style)))
-                    .map(|_| ())
-            }
-        }
-        .map_err(|e| err(&e))?;
-    }
-
-    let text = |s: &str, at: (i32, i32), size: u32| {
-        right.draw(&Text::new(
-            s.to_string(),
-            at,
-            (FONT, size).into_font().color(&BLACK),
-        ))
-    };
-    let mut y = 20;
-    for (label, color) in &slice.legend {
-        right
-            .draw(&Circle::new((20, y + 9), 7, color.filled()))
+    let mut pixels = vec![0u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        // The title spans the image (it is often wider than the map).
+        let body = root.titled(&slice.title, (FONT, 22)).map_err(|e| err(&e))?;
+        let (left, right) = body.split_horizontally(width - PANEL_PX);
+        let mut ctx = ChartBuilder::on(&left)
+            .margin(MARGIN_PX)
+            .x_label_area_size(X_AREA_PX)
+            .y_label_area_size(Y_AREA_PX)
+            .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(|e| err(&e))?;
-        text(label, (36, y), 17).map_err(|e| err(&e))?;
-        y += 30;
-    }
-    if let Some(bar) = &slice.color_bar {
-        y += 20;
-        text(&bar.label, (10, y), 17).map_err(|e| err(&e))?;
-        y += 30;
-        let (bar_h, steps) = (200, 100);
-        for s in 0..steps {
-            let t = 1.0 - (s as f64 + 0.5) / steps as f64;
-            let v = bar.lo + (bar.hi - bar.lo) * t;
-            let top = y + s * bar_h / steps;
-            let bottom = y + (s + 1) * bar_h / steps;
+        let fmt = |v: &f64| tick(*v);
+        ctx.configure_mesh()
+            .x_desc(slice.x_label.as_str())
+            .y_desc(slice.y_label.as_str())
+            .x_label_formatter(&fmt)
+            .y_label_formatter(&fmt)
+            .label_style((FONT, 16))
+            .axis_desc_style((FONT, 19))
+            .disable_mesh()
+            .draw()
+            .map_err(|e| err(&e))?;
+        let (px_range, _) = ctx.plotting_area().get_pixel_range();
+        let px_per_unit = (px_range.end - px_range.start) as f64 / dx;
+        for item in items {
+            let c = item.color;
+            match item.shape {
+                Shape::Segment { from, to, width_px } => ctx
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![from, to],
+                        c.stroke_width(width_px),
+                    )))
+                    .map(|_| ()),
+                Shape::Disc {
+                    centre,
+                    radius,
+                    filled,
+                } => {
+                    let r = ((radius * px_per_unit).round() as i32).max(1);
+                    let style = if filled {
+                        c.filled()
+                    } else {
+                        c.stroke_width(1)
+                    };
+                    ctx.draw_series(std::iter::once(Circle::new(centre, r, style)))
+                        .map(|_| ())
+                }
+            }
+            .map_err(|e| err(&e))?;
+        }
+
+        let text = |s: &str, at: (i32, i32), size: u32| {
+            right.draw(&Text::new(
+                s.to_string(),
+                at,
+                (FONT, size).into_font().color(&BLACK),
+            ))
+        };
+        let mut y = 20;
+        for (label, color) in &slice.legend {
+            right
+                .draw(&Circle::new((20, y + 9), 7, color.filled()))
+                .map_err(|e| err(&e))?;
+            text(label, (36, y), 17).map_err(|e| err(&e))?;
+            y += 30;
+        }
+        if let Some(bar) = &slice.color_bar {
+            y += 20;
+            text(&bar.label, (10, y), 17).map_err(|e| err(&e))?;
+            y += 30;
+            let (bar_h, steps) = (200, 100);
+            for s in 0..steps {
+                let t = 1.0 - (s as f64 + 0.5) / steps as f64;
+                let v = bar.lo + (bar.hi - bar.lo) * t;
+                let top = y + s * bar_h / steps;
+                let bottom = y + (s + 1) * bar_h / steps;
+                right
+                    .draw(&Rectangle::new(
+                        [(20, top), (44, bottom)],
+                        (bar.color)(v).filled(),
+                    ))
+                    .map_err(|e| err(&e))?;
+            }
             right
                 .draw(&Rectangle::new(
-                    [(20, top), (44, bottom)],
-                    (bar.color)(v).filled(),
+                    [(20, y), (44, y + bar_h)],
+                    BLACK.stroke_width(1),
                 ))
                 .map_err(|e| err(&e))?;
+            text(&tick(bar.hi), (52, y - 8), 16).map_err(|e| err(&e))?;
+            text(&tick(bar.lo), (52, y + bar_h - 8), 16).map_err(|e| err(&e))?;
         }
-        right
-            .draw(&Rectangle::new(
-                [(20, y), (44, y + bar_h)],
-                BLACK.stroke_width(1),
-            ))
-            .map_err(|e| err(&e))?;
-        text(&tick(bar.hi), (52, y - 8), 16).map_err(|e| err(&e))?;
-        text(&tick(bar.lo), (52, y + bar_h - 8), 16).map_err(|e| err(&e))?;
+        root.present().map_err(|e| err(&e))?;
     }
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+    save_png(path, &pixels, (width, height))
 }
 
 fn ordered((a, b): (f64, f64)) -> (f64, f64) {

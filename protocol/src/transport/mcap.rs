@@ -22,6 +22,7 @@ use mcap::write::NoSeek;
 use mcap::{McapError, WriteOptions};
 
 use super::{MessageSink, MessageSource};
+use crate::output::PendingFile;
 use crate::schema::{self, TopicSchema};
 use crate::{Message, PROTOCOL_VERSION, ProtocolError, codec};
 
@@ -45,15 +46,24 @@ type Writer = mcap::Writer<Box<dyn WriteSeek>>;
 
 /// Writes messages as an MCAP file or stream.
 ///
-/// `finish` writes the summary and footer. A sink dropped without `finish`
-/// (an error path, a panic unwinding) finishes itself in `Drop`, so the
-/// file stays a complete MCAP of everything written. Only a killed process
-/// (SIGKILL, power loss) leaves an unfinished recording: a file then reads
-/// back as truncated after its last complete chunk (up to one chunk of
-/// messages lost), a stream after its last complete message.
+/// `finish` writes the summary and footer. A file is written under a
+/// temporary name and renamed into place by `finish`
+/// ([`crate::output::PendingFile`]): until then a file of that name keeps
+/// its old content. A sink dropped without `finish` (an error path, a
+/// panic unwinding) finishes itself in `Drop` if it has written a message,
+/// so the file is a complete MCAP of everything written; one that has
+/// written nothing (a run that failed at set-up) is discarded. After a
+/// failed write the target is left untouched and the temporary file is
+/// kept (the error names it). Only a killed process (SIGKILL, power loss)
+/// leaves an unfinished recording, under the temporary name
+/// ([`crate::output::partial_path`]): a file then reads back as truncated
+/// after its last complete chunk (up to one chunk of messages lost), a
+/// stream after its last complete message.
 pub struct McapSink {
     name: String,
     writer: Option<Writer>,
+    /// The file's rename into place; `None` for a stream.
+    pending: Option<PendingFile>,
     state: SinkState,
     /// Close a chunk and flush after every message (streams).
     flush_each: bool,
@@ -85,16 +95,15 @@ impl McapSink {
         chunk_size: u64,
     ) -> Result<Self, ProtocolError> {
         let name = path.display().to_string();
-        let file = File::create(path).map_err(|source| ProtocolError::Io {
-            path: name.clone(),
-            source,
-        })?;
+        let (pending, file) = PendingFile::create(path)?;
         let out: Box<dyn WriteSeek> = Box::new(BufWriter::with_capacity(IO_BUFFER, file));
         let writer = write_options(Some(mcap::Compression::Zstd))
             .chunk_size(Some(chunk_size))
             .create(out)
             .map_err(|e| write_error(&name, e))?;
-        Ok(Self::new(name, writer, false))
+        let mut sink = Self::new(name, writer, false);
+        sink.pending = Some(pending);
+        Ok(sink)
     }
 
     /// An MCAP stream on a non-seekable writer (a pipe, stdout). Every
@@ -129,6 +138,7 @@ impl McapSink {
         Self {
             name,
             writer: Some(writer),
+            pending: None,
             state: SinkState::Open,
             flush_each,
             channels: HashMap::new(),
@@ -167,17 +177,23 @@ impl McapSink {
             topic: topic.into(),
             reason: "topic has no schema record".into(),
         })?;
-        let name = self.name.clone();
         let writer = self.open_writer()?;
-        let schema_id = writer
-            .add_schema(spec.name, spec.encoding(), spec.text.as_bytes())
-            .map_err(|e| write_error(&name, e))?;
         let metadata = BTreeMap::from([(VERSION_METADATA_KEY.to_string(), version_string())]);
-        let id = writer
-            .add_channel(schema_id, topic, spec.message_encoding(), &metadata)
-            .map_err(|e| write_error(&name, e))?;
-        self.channels.insert(topic, id);
-        Ok(id)
+        let added = writer
+            .add_schema(spec.name, spec.encoding(), spec.text.as_bytes())
+            .and_then(|schema_id| {
+                writer.add_channel(schema_id, topic, spec.message_encoding(), &metadata)
+            });
+        match added {
+            Ok(id) => {
+                self.channels.insert(topic, id);
+                Ok(id)
+            }
+            Err(e) => {
+                let e = write_error(&self.name, e);
+                Err(self.failed(e))
+            }
+        }
     }
 
     fn write_inner(&mut self, msg: &Message) -> Result<(), ProtocolError> {
@@ -201,11 +217,32 @@ impl McapSink {
             .write_to_known_channel(&header, &data)
             .and_then(|()| if flush_each { writer.flush() } else { Ok(()) });
         if let Err(e) = result {
-            self.state = SinkState::Failed;
-            return Err(write_error(&name, e));
+            return Err(self.failed(write_error(&name, e)));
         }
         self.written += 1;
         Ok(())
+    }
+
+    /// Marks the sink failed (nothing more is attempted on it) and leaves
+    /// the target untouched; the error names where what was written is.
+    fn failed(&mut self, e: ProtocolError) -> ProtocolError {
+        self.state = SinkState::Failed;
+        let Some(kept) = self.pending.take().and_then(PendingFile::keep) else {
+            return e;
+        };
+        match e {
+            ProtocolError::Io { path, source } => ProtocolError::Io {
+                source: io::Error::new(
+                    source.kind(),
+                    format!(
+                        "{source} ({path} is left as it was; what was written is in {})",
+                        kept.display()
+                    ),
+                ),
+                path,
+            },
+            other => other,
+        }
     }
 }
 
@@ -225,28 +262,47 @@ impl MessageSink for McapSink {
             }
             SinkState::Open => {}
         }
+        let mut writer = self.writer.take().expect("open sink has a writer");
+        let done = writer
+            .finish()
+            .map_err(|e| write_error(&self.name, e))
+            .and_then(|_| {
+                writer
+                    .into_inner()
+                    .flush()
+                    .map_err(|source| ProtocolError::Io {
+                        path: self.name.clone(),
+                        source,
+                    })
+            });
+        if let Err(e) = done {
+            return Err(self.failed(e));
+        }
         // Whatever happens below, the writer is not touched again.
         self.state = SinkState::Finished;
-        let mut writer = self.writer.take().expect("open sink has a writer");
-        writer.finish().map_err(|e| write_error(&self.name, e))?;
-        writer
-            .into_inner()
-            .flush()
-            .map_err(|source| ProtocolError::Io {
-                path: self.name.clone(),
-                source,
-            })
+        match self.pending.take() {
+            Some(pending) => pending.commit(),
+            None => Ok(()),
+        }
     }
 }
 
 impl Drop for McapSink {
     fn drop(&mut self) {
+        // A file sink that has written nothing belongs to a run that failed
+        // before it began: it is not finished, so an existing file of this
+        // name keeps its content (dropping the pending file removes the
+        // temporary one).
         if self.state == SinkState::Open
+            && (self.written > 0 || self.pending.is_none())
             && let Err(e) = self.finish()
         {
             // Drop cannot return the error; losing it silently would hide
             // an incomplete recording.
-            eprintln!("protocol: finishing {} on drop failed: {e}", self.name);
+            crate::stdio::report(
+                "protocol",
+                &format_args!("finishing {} on drop failed: {e}", self.name),
+            );
         }
     }
 }
@@ -327,10 +383,18 @@ pub struct McapSource {
 impl McapSource {
     pub fn open_file(path: &Path) -> Result<Self, ProtocolError> {
         let name = path.display().to_string();
-        let file = File::open(path).map_err(|source| ProtocolError::Io {
+        let io_error = |source| ProtocolError::Io {
             path: name.clone(),
             source,
-        })?;
+        };
+        let file = File::open(path).map_err(io_error)?;
+        // Opening a directory succeeds; only the first read would fail.
+        if file.metadata().map_err(io_error)?.is_dir() {
+            return Err(io_error(io::Error::new(
+                io::ErrorKind::IsADirectory,
+                "is a directory, not a recording",
+            )));
+        }
         Ok(Self::from_reader(
             Box::new(BufReader::with_capacity(IO_BUFFER, file)),
             &name,

@@ -16,11 +16,24 @@ pub use self::mcap::{McapSink, McapSource};
 pub use self::memory::{MemorySink, NullSink};
 
 /// A sink for a command-line target: `-` = MCAP stream on stdout, anything
-/// else = MCAP file at that path. Refuses `-` when stdout is a terminal
-/// (binary on a screen helps nobody; redirect it or name a file).
+/// else = MCAP file at that path (written under a temporary name and
+/// renamed into place when finished, see [`McapSink`]). Refuses `-` when
+/// stdout is a terminal (binary on a screen helps nobody; redirect it or
+/// name a file) or was closed at start-up (the recording would go nowhere,
+/// see [`crate::stdio::stdout_closed`]).
 pub fn open_sink(target: &str) -> Result<Box<dyn MessageSink>, ProtocolError> {
     Ok(if target == "-" {
         refuse_terminal(std::io::stdout().is_terminal(), self::mcap::STDOUT)?;
+        if crate::stdio::stdout_closed() {
+            return Err(ProtocolError::Io {
+                path: self::mcap::STDOUT.into(),
+                source: std::io::Error::other(
+                    "is closed (or /dev/null opened read-write, which is how a closed stdout \
+                     looks): `-` would write the recording nowhere; redirect stdout to a file \
+                     or pipe, or give a file path (--out /dev/null to discard it)",
+                ),
+            });
+        }
         Box::new(McapSink::stdout()?)
     } else {
         Box::new(McapSink::create_file(Path::new(target))?)

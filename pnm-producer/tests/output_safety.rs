@@ -1,0 +1,232 @@
+//! The `pnm-producer` binary never loses a recording (issue 24): an output
+//! that is an input is refused, a run refused at set-up leaves an existing
+//! output as it was, a write error (full device, closed pipe, closed
+//! stdout) is an error exit, never a success or a panic.
+
+#[path = "../../protocol/tests/support/exits.rs"]
+mod exits;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+use exits::*;
+use std::time::{Duration, Instant};
+
+use pnm_producer::scene::DEFAULT_SCENE_TOML;
+use protocol::transport::McapSource;
+use protocol::{Message, MessageSource};
+
+const BIN: &str = env!("CARGO_BIN_EXE_pnm-producer");
+
+/// Bytes the tests put in an existing output, to check it is untouched.
+const OLD: &[u8] = b"an earlier recording that must survive";
+
+fn dir(name: &str) -> PathBuf {
+    scratch(env!("CARGO_TARGET_TMPDIR"), "pnm-output-safety", name)
+}
+
+fn run(args: &[&str], cwd: &Path) -> Output {
+    run_in(BIN, args, cwd)
+}
+
+/// Runs `script` with `sh -c`, the binary as `$0`.
+fn sh(script: &str, cwd: &Path) -> Output {
+    sh_in(BIN, &[], script, cwd)
+}
+
+/// Row 1: `--out` naming the scene file, however spelled (the same name,
+/// `./` against an absolute path, a symlink, a hard link), or the radii
+/// file, is refused before anything is opened, naming both, exit 2; the
+/// inputs are intact.
+#[test]
+fn an_output_that_is_the_scene_is_refused() {
+    let d = dir("same-file");
+    let scene = d.join("scene.toml");
+    std::fs::write(&scene, DEFAULT_SCENE_TOML).unwrap();
+    std::os::unix::fs::symlink("scene.toml", d.join("link.toml")).unwrap();
+    std::fs::hard_link(&scene, d.join("hard.toml")).unwrap();
+    let abs = scene.display().to_string();
+    for (input, output) in [
+        ("scene.toml", "scene.toml"),
+        ("./scene.toml", abs.as_str()),
+        ("scene.toml", "link.toml"),
+        ("scene.toml", "hard.toml"),
+    ] {
+        let o = run(&["--scene", input, "--out", output, "--quiet"], &d);
+        fails(&o, 2, &["same file", input, output]);
+        assert_eq!(std::fs::read_to_string(&scene).unwrap(), DEFAULT_SCENE_TOML);
+    }
+    // The radii file the scene names is an input too.
+    let scene = pnm_producer::Scene::default();
+    let count = pnm_producer::network::throat_count(scene.lattice.particles);
+    let radii = format!("{}\n", scene.network.throat_radius_mean_m).repeat(count);
+    std::fs::write(d.join("radii.txt"), &radii).unwrap();
+    let o = run(
+        &[
+            "--set",
+            "network.radii_file=radii.txt",
+            "--out",
+            "radii.txt",
+        ],
+        &d,
+    );
+    fails(&o, 2, &["same file", "radii.txt"]);
+    assert_eq!(std::fs::read_to_string(d.join("radii.txt")).unwrap(), radii);
+    assert!(partials(&d).is_empty(), "{:?}", partials(&d));
+}
+
+/// Row 3: a run refused at set-up (missing scene, bad value, scene is a
+/// directory) exits 2 and leaves an existing `--out` byte-identical, with
+/// no temporary file left behind.
+#[test]
+fn setup_failures_leave_the_old_output_untouched() {
+    let d = dir("setup");
+    std::fs::create_dir(d.join("a-directory")).unwrap();
+    std::fs::write(d.join("old.mcap"), OLD).unwrap();
+    for (args, needle) in [
+        (vec!["--scene", "missing.toml"], "missing.toml"),
+        (
+            vec!["--set", "lattice.particle_radius_m=-1"],
+            "lattice.particle_radius_m",
+        ),
+        (vec!["--scene", "a-directory"], "a-directory"),
+        (vec!["--set", "lattice.colour=red"], "lattice.colour"),
+    ] {
+        let mut all = args.clone();
+        all.extend(["--out", "old.mcap", "--quiet"]);
+        fails(&run(&all, &d), 2, &[needle]);
+        assert_eq!(std::fs::read(d.join("old.mcap")).unwrap(), OLD, "{args:?}");
+    }
+    // An output in a directory that does not exist: also set-up, exit 2.
+    fails(
+        &run(&["--out", "no/such/dir/x.mcap", "--quiet"], &d),
+        2,
+        &["no/such/dir/x.mcap"],
+    );
+    assert!(partials(&d).is_empty(), "{:?}", partials(&d));
+}
+
+/// Rows 1 and 5b: a write error is a non-zero exit naming the output. On
+/// /dev/full (written in place, a device); on a regular file that hits
+/// the file-size limit (as a full disk would) the old file stays as it
+/// was and the message names where the part written is kept. A finished
+/// run replaces the old file and leaves no temporary behind.
+#[test]
+fn write_errors_fail_and_keep_the_old_output() {
+    let d = dir("write-errors");
+    fails(
+        &run(&["--out", "/dev/full", "--quiet"], &d),
+        1,
+        &["/dev/full", "No space left"],
+    );
+    std::fs::write(d.join("old.mcap"), OLD).unwrap();
+    // Ignored SIGXFSZ turns the limit into EFBIG on write; 8 blocks of
+    // 512 bytes (dash) or 1 KiB (bash) are far below the recording.
+    let o = sh(
+        "trap '' XFSZ; ulimit -f 8; exec \"$0\" --out old.mcap --quiet",
+        &d,
+    );
+    fails(&o, 1, &["old.mcap", "left as it was", ".old.mcap.partial-"]);
+    assert_eq!(std::fs::read(d.join("old.mcap")).unwrap(), OLD);
+    for p in partials(&d) {
+        std::fs::remove_file(d.join(p)).unwrap();
+    }
+    let o = run(&["--out", "old.mcap", "--quiet"], &d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_ne!(std::fs::read(d.join("old.mcap")).unwrap(), OLD);
+    assert!(partials(&d).is_empty(), "{:?}", partials(&d));
+}
+
+/// Row 11: printing the scene to a closed pipe or a full device is an
+/// error exit (1, with a message), never a panic (101); so is a summary
+/// that cannot be written to stderr.
+#[test]
+fn printing_to_a_closed_or_full_stdout_is_an_error_not_a_panic() {
+    let d = dir("printing");
+    for args in [&["--print-default-scene"][..], &["--print-scene"]] {
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let o = Command::new(BIN)
+            .args(args)
+            .stdout(writer)
+            .output()
+            .unwrap();
+        fails(&o, 1, &["<stdout>", "Broken pipe"]);
+        let o = Command::new(BIN)
+            .args(args)
+            .stdout(std::fs::File::create("/dev/full").unwrap())
+            .output()
+            .unwrap();
+        fails(&o, 1, &["<stdout>", "No space left"]);
+    }
+    let o = sh("exec \"$0\" --help > /dev/full", &d);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let o = sh("exec \"$0\" --out run.mcap 2> /dev/full", &d);
+    assert_eq!(o.status.code(), Some(1));
+}
+
+/// Row 12: `--out -` with stdout closed is refused (exit 2, naming
+/// stdout) instead of writing the recording nowhere; a stream into a pipe
+/// whose reader has gone is exit 1, not a panic; `/dev/null` opened for
+/// writing (`> /dev/null`) still takes a stream.
+#[test]
+fn a_stream_to_a_closed_stdout_is_an_error() {
+    let d = dir("closed-stdout");
+    let o = sh("exec \"$0\" --out - --quiet >&-", &d);
+    fails(&o, 2, &["<stdout>", "closed"]);
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let o = Command::new(BIN)
+        .args(["--out", "-", "--quiet"])
+        .stdout(writer)
+        .output()
+        .unwrap();
+    fails(&o, 1, &["<stdout>", "Broken pipe"]);
+    let o = sh("exec \"$0\" --out - --quiet > /dev/null", &d);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// Row 1: while a run writes, an existing `--out` keeps its content (the
+/// recording grows in `.NAME.partial-<pid>`); an interrupted run ends
+/// cleanly, so its finished recording (status "interrupted") replaces the
+/// old file, with exit 130 and no temporary left.
+#[test]
+fn an_interrupted_run_moves_its_finished_recording_into_place() {
+    let d = dir("interrupted");
+    std::fs::write(d.join("old.mcap"), OLD).unwrap();
+    // About 20 s of drying: far longer than the test waits.
+    let mut child = Command::new(BIN)
+        .args(["--quiet", "--set", "lattice.particles=[20,20,40]"])
+        .args(["--out", "old.mcap"])
+        .current_dir(&d)
+        .stdin(Stdio::null())
+        .spawn()
+        .unwrap();
+    let partial = d.join(format!(".old.mcap.partial-{}", child.id()));
+    let t0 = Instant::now();
+    while !partial.exists() {
+        assert!(t0.elapsed() < Duration::from_secs(20), "no partial file");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(std::fs::read(d.join("old.mcap")).unwrap(), OLD);
+    let pid = child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    assert_eq!(child.wait().unwrap().code(), Some(130));
+    let mut src = McapSource::open_file(&d.join("old.mcap")).unwrap();
+    let mut last = None;
+    while let Some(m) = src.next_message() {
+        last = Some(m.expect("a finished recording"));
+    }
+    match last {
+        Some(Message::DryingEnd(end)) => assert_eq!(end.status, "interrupted"),
+        other => panic!("the recording does not end with DryingEnd: {other:?}"),
+    }
+    assert!(partials(&d).is_empty(), "{:?}", partials(&d));
+}
