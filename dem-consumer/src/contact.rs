@@ -2,7 +2,7 @@
 //! incremental shear `ΔF_s = −K_s V_s Δt`, Coulomb cap `|F_s| ≤ μ F_n`.
 //!
 //! Stiffnesses here are *contact* stiffnesses: two balls with per-ball
-//! stiffness `k` in series give `K = k_i k_j/(k_i+k_j) = k/2` (DESIGN §3).
+//! stiffness `k` in series give `K = k_i k_j/(k_i+k_j) = k/2` (docs/architecture.md, Contacts and bonds).
 
 use crate::vec3::{V3, dot, scale, sub};
 

@@ -58,21 +58,6 @@ impl Effects {
             e("snapshots", &self.snapshots),
         ]
     }
-
-    pub fn get(&self, name: &str) -> Option<Counter> {
-        Some(match name {
-            "contacts" => self.contacts,
-            "friction" => self.friction,
-            "contact_bonds" => self.contact_bonds,
-            "parallel_bonds" => self.parallel_bonds,
-            "viscous_damping" => self.viscous_damping,
-            "integration" => self.integration,
-            "rotation" => self.rotation,
-            "local_damping" => self.local_damping,
-            "snapshots" => self.snapshots,
-            _ => return None,
-        })
-    }
 }
 
 /// A running stopwatch for one stage.

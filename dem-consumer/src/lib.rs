@@ -1,6 +1,9 @@
 //! Bonded-particle DEM that relaxes recorded capillary-force frames and
 //! records cracks. Knows the protocol, must not know the pore network.
 //!
+//! How the crates fit together, the shared conventions (lattice numbering,
+//! units) and where to extend: `docs/architecture.md`.
+//!
 //! A recording (header + force frames, see the `protocol` crate) is
 //! replayed against one or more material sets. For each set the lattice is
 //! rebuilt from the header ([`lattice`]), every frame's forces are applied
@@ -11,7 +14,7 @@
 //! bond that breaks ([`replay`]; a terminal shows a progress line,
 //! [`progress`]).
 //!
-//! Physics (DESIGN §3; Cundall & Strack; Potyondy & Cundall 2004): linear
+//! Physics (Cundall & Strack; Potyondy & Cundall 2004): linear
 //! contacts with Coulomb friction ([`contact`]), contact bonds
 //! ([`contact_bond`]), parallel bonds with force and moment
 //! ([`parallel_bond`], made unloaded or in the saturated equilibrium:

@@ -2,7 +2,7 @@
 //! dotted-key override machinery shared by `--set` and `--sweep`, and the
 //! validated, header-resolved parameters the mechanics run with.
 //!
-//! Conventions (DESIGN §3): contact stiffnesses are *per ball* (PFC); two
+//! Conventions (docs/architecture.md): contact stiffnesses are *per ball* (PFC); two
 //! equal balls in series give a contact stiffness `k/2`. Parallel-bond
 //! stiffnesses are per unit area [N/m³] of a disc of radius `λR`.
 
@@ -164,7 +164,7 @@ pub enum EngineKind {
     /// Damped explicit dynamic relaxation (the paper).
     #[default]
     Dynamic,
-    /// Linear statics with an active set and break-and-resolve (issue 8).
+    /// Linear statics with an active set and break-and-resolve.
     Static,
 }
 

@@ -2,7 +2,12 @@
 //! records (crack counts, equilibrium reports) drive it, so the replay does
 //! not know it exists. A static-engine replay with friction can run for an
 //! hour; without this the terminal showed nothing until the end.
+//!
+//! Also the lines that end a run on the terminal ([`look_at_it`]): a
+//! newcomer who has just run the main job learns from them which file was
+//! written and the command that shows it.
 
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -89,6 +94,86 @@ impl MessageSink for ProgressSink {
     }
 }
 
+/// Where the layout lives in the repository.
+pub const FOXGLOVE_LAYOUT: &str = "foxglove/pnm-dem.layout.json";
+
+/// The `pnm-inspect` to suggest and the Foxglove layout, as the user's shell
+/// can name them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Viewers {
+    /// `pnm-inspect` next to this executable (cargo builds every binary of
+    /// the workspace into one directory), or plain `pnm-inspect` (PATH).
+    pub inspect: String,
+    /// The repository's layout, found above this executable (it sits in
+    /// `<repo>/target/<profile>/`); `None` for an installed binary.
+    pub layout: Option<String>,
+}
+
+impl Viewers {
+    /// Looks next to and above the running executable; paths below the
+    /// current directory are shown relative to it, as a user types them.
+    pub fn find() -> Self {
+        let exe = std::env::current_exe().ok();
+        let cwd = std::env::current_dir().ok();
+        let shown = |p: &Path| match cwd.as_deref().and_then(|d| p.strip_prefix(d).ok()) {
+            Some(rel) => format!("./{}", rel.display()),
+            None => p.display().to_string(),
+        };
+        let inspect = exe
+            .as_deref()
+            .map(|e| e.with_file_name(format!("pnm-inspect{}", std::env::consts::EXE_SUFFIX)))
+            .filter(|p| p.is_file())
+            .map_or_else(|| "pnm-inspect".to_string(), |p| shown(&p));
+        let layout = exe.as_deref().and_then(|e| {
+            e.ancestors()
+                .map(|d| d.join(FOXGLOVE_LAYOUT))
+                .find(|p| p.is_file())
+                .map(|p| shown(&p))
+        });
+        Self { inspect, layout }
+    }
+}
+
+/// The closing lines of a run: which command turns the first file output
+/// into PNG figures and which opens it in Foxglove. `None` when no output
+/// is a file (`--out -` streams to stdout; the user chose where it goes).
+pub fn look_at_it(targets: &[String], viewers: &Viewers) -> Option<String> {
+    let first = targets.iter().find(|t| t.as_str() != "-")?;
+    let out = Path::new(first);
+    let stem = out.file_stem()?.to_string_lossy().into_owned();
+    let sibling = |suffix: &str| -> String {
+        let name: PathBuf = out.with_file_name(format!("{stem}{suffix}"));
+        shell_word(&name.display().to_string())
+    };
+    let inspect = shell_word(&viewers.inspect);
+    let (out_word, scene) = (shell_word(first), sibling("-scene.mcap"));
+    let mut text = String::new();
+    if targets.len() > 1 {
+        text += &format!("{} outputs; for each, as for the first:\n", targets.len());
+    }
+    text += &format!(
+        "figures:  {inspect} plot {out_word} --out {}\n",
+        sibling("-figures")
+    );
+    let layout = viewers.layout.as_deref().unwrap_or(FOXGLOVE_LAYOUT);
+    text += &format!(
+        "Foxglove: {inspect} scene {out_word} {scene}, then open {scene} with the layout {}\n",
+        shell_word(layout)
+    );
+    Some(text)
+}
+
+/// `word` as one shell word: unchanged when it has nothing a POSIX shell
+/// would split or expand, else single-quoted.
+fn shell_word(word: &str) -> String {
+    let plain = |c: char| c.is_ascii_alphanumeric() || "/._-+=,:@%".contains(c);
+    if !word.is_empty() && word.chars().all(plain) {
+        word.to_string()
+    } else {
+        format!("'{}'", word.replace('\'', r"'\''"))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,5 +227,61 @@ mod tests {
         );
         sink.finish().unwrap();
         assert_eq!(*seen.lock().unwrap(), vec![eq, counts]);
+    }
+
+    fn viewers() -> Viewers {
+        Viewers {
+            inspect: "./target/release/pnm-inspect".into(),
+            layout: Some("./foxglove/pnm-dem.layout.json".into()),
+        }
+    }
+
+    /// The main job (`--out run.mcap`) ends with the figure command and the
+    /// Foxglove steps for that very file, each runnable as printed.
+    #[test]
+    fn the_closing_lines_name_the_output_and_how_to_look_at_it() {
+        let text = look_at_it(&["run.mcap".into()], &viewers()).unwrap();
+        assert_eq!(
+            text,
+            "figures:  ./target/release/pnm-inspect plot run.mcap --out run-figures\n\
+             Foxglove: ./target/release/pnm-inspect scene run.mcap run-scene.mcap, \
+             then open run-scene.mcap with the layout ./foxglove/pnm-dem.layout.json\n"
+        );
+    }
+
+    /// Several outputs: the commands are for the first file, next to it;
+    /// a name the shell would split is quoted.
+    #[test]
+    fn several_outputs_and_awkward_names() {
+        let targets = vec!["out dir/it's.mcap".to_string(), "out dir/b.mcap".into()];
+        let text = look_at_it(&targets, &viewers()).unwrap();
+        assert!(
+            text.starts_with("2 outputs; for each, as for the first:\n"),
+            "{text}"
+        );
+        assert!(
+            text.contains("plot 'out dir/it'\\''s.mcap' --out 'out dir/it'\\''s-figures'\n"),
+            "{text}"
+        );
+        assert!(text.contains("scene 'out dir/it'\\''s.mcap' 'out dir/it'\\''s-scene.mcap'"));
+    }
+
+    /// Streaming to stdout: no file to point at, so nothing to say.
+    #[test]
+    fn nothing_for_a_stream() {
+        assert_eq!(look_at_it(&["-".into()], &viewers()), None);
+    }
+
+    /// Without the repository around the executable the layout is named by
+    /// its place in the repository, and `pnm-inspect` by its name.
+    #[test]
+    fn an_installed_binary_names_the_layout_in_the_repository() {
+        let v = Viewers {
+            inspect: "pnm-inspect".into(),
+            layout: None,
+        };
+        let text = look_at_it(&["r.mcap".into()], &v).unwrap();
+        assert!(text.contains("figures:  pnm-inspect plot r.mcap --out r-figures\n"));
+        assert!(text.ends_with("with the layout foxglove/pnm-dem.layout.json\n"));
     }
 }

@@ -1,6 +1,6 @@
 //! Static (implicit) relaxation: each drying frame is solved as the
 //! small-displacement equilibrium `K u = F` of the bonded lattice, instead
-//! of being stepped towards it (DESIGN §3; issue 8).
+//! of being stepped towards it (docs/architecture.md).
 //!
 //! **Degrees of freedom.** Six per particle: displacement `u` \[m\] and
 //! rotation `θ` \[rad\]. The linear system is written in `q = (u, Rθ)` so that
@@ -324,11 +324,6 @@ impl StaticRelaxation {
             .as_ref()
             .and_then(|s| s.factor.as_ref())
             .map_or(0, Factor::len)
-    }
-
-    /// Rotation of every particle \[rad\] (the dynamic state has none).
-    pub fn rotations(&self) -> Option<&[V3]> {
-        self.state.as_ref().map(|s| s.theta.as_slice())
     }
 
     /// The force and moment the intact parallel bond of pair `(d, p)`

@@ -292,7 +292,7 @@ fn critical_time_step_survives_spin_with_contact_damping() {
     // Law (stability of central differences with damping): the step must
     // respect 2/(c/2 + √(ω² + c²/4)) for the stiffest mode, which with
     // rotation (I = 2/5 mR², lever R) and ζ = 0.7 on the rotational
-    // relative velocity lies below 0.2√(m/k). DESIGN measured: 0.2√(m/k)
+    // relative velocity lies below 0.2√(m/k). Measured: 0.2√(m/k)
     // blows up, half of it is stable. Check both, and that the automatic
     // step is stable.
     let spin = |dt_factor: Option<f64>| {

@@ -2,6 +2,9 @@
 //! figures, a ParaView time series, and a Foxglove 3-D scene added to a
 //! copy of a recording.
 //!
+//! How the crates fit together, the shared conventions (lattice numbering,
+//! units) and where to extend: `docs/architecture.md`.
+//!
 //! This crate owns *how a recording is looked at*: the summary of its
 //! topics, chart drawing ([`plot`]: reusable line charts and 2-D slices),
 //! the VTK XML writer ([`vtk`]), the Foxglove scene primitives

@@ -121,11 +121,6 @@ impl<'a> ForceReplay<'a> {
         }
     }
 
-    /// True when the recording carries force frames at all.
-    pub fn has_forces(&self) -> bool {
-        !self.frames.is_empty()
-    }
-
     /// Forces once every frame up to and including `seq` is applied. Call
     /// with non-decreasing `seq`.
     pub fn advance_to(&mut self, seq: u64) -> Result<&[[f64; 3]]> {

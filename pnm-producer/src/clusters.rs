@@ -1,5 +1,5 @@
 //! Liquid clusters: throats holding liquid, connected only through *liquid*
-//! nodes (DESIGN §2). A gas node separates the liquid in the throats
+//! nodes. A gas node separates the liquid in the throats
 //! around it, so a cluster can only split when one of its nodes turns gas,
 //! i.e. when one of its throats empties.
 //!

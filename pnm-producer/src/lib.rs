@@ -1,6 +1,9 @@
 //! Pore network drying: the network, vapour transport, liquid regimes and
 //! capillary forces. Knows the protocol, must not know the DEM.
 //!
+//! How the crates fit together, the shared conventions (lattice numbering,
+//! units) and where to extend: `docs/architecture.md`.
+//!
 //! Modules, one concept each: [`scene`] (input), [`network`] (geometry and
 //! numbering), [`phase`] (where the liquid is, flux split), [`vapour`]
 //! (Eq. 1 on the gas domain), [`clusters`] (liquid connectivity),

@@ -1,5 +1,5 @@
 //! Where the liquid is: the liquid mass of every throat, the state of every
-//! node (DESIGN §2, paper Fig. 1) and the menisci, plus the split of each
+//! node (paper Fig. 1) and the menisci, plus the split of each
 //! meniscus node's vapour flux among the liquid throats it touches.
 //!
 //! Node states: *liquid* until the first of its throats has emptied;
@@ -159,10 +159,6 @@ impl Phase {
         }
     }
 
-    pub fn is_wet(&self, t: usize) -> bool {
-        self.wet[t]
-    }
-
     pub fn saturation_of(&self, t: usize) -> f64 {
         self.mass_kg[t] / self.full_mass_kg[t]
     }
@@ -173,10 +169,6 @@ impl Phase {
 
     pub fn saturation(&self) -> f64 {
         self.remaining_mass_kg() / self.initial_mass_kg
-    }
-
-    pub fn is_gas(&self, n: usize) -> bool {
-        self.state[n] != NodeState::Liquid
     }
 
     /// Marks throat `t` empty and updates its end nodes; the node changes

@@ -1,4 +1,4 @@
-//! Incremental cluster labelling against a full relabel (issue 3 item 4).
+//! Incremental cluster labelling against a full relabel.
 
 use std::collections::HashMap;
 

@@ -1,4 +1,4 @@
-//! The two liquid regimes end to end (issue 3 item 5): conservation,
+//! The two liquid regimes end to end: conservation,
 //! monotonicity, and the drying behaviour each regime must show.
 
 mod common;

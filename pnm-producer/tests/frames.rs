@@ -1,5 +1,5 @@
-//! Capillary forces (Eq. 11) and what is written when (issue 3 items 6, 7;
-//! the drying side of issue 5 item 2).
+//! Capillary forces (Eq. 11) and what is written when, and
+//! that effects a scene does not ask for do no work.
 
 mod common;
 
@@ -217,7 +217,7 @@ fn force_change_policy_emits_when_a_force_moved_more_than_the_tolerance() {
     }
 }
 
-/// Effects a scene does not ask for do no work (issue 5 item 2).
+/// Effects a scene does not ask for do no work.
 #[test]
 fn disabled_effects_do_zero_work() {
     let imm = record(&scene([5, 5, 10], RegimeKind::Immobile));

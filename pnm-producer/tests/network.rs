@@ -1,4 +1,4 @@
-//! Geometry and numbering of the dual lattice (DESIGN §1).
+//! Geometry and numbering of the dual lattice (docs/architecture.md, Geometry).
 
 use std::collections::HashSet;
 use std::f64::consts::FRAC_1_SQRT_2;

@@ -1,4 +1,4 @@
-//! Scene parsing, overrides and validation (issue 3 items 1 and 9).
+//! Scene parsing, overrides and validation.
 
 use pnm_producer::Scene;
 use pnm_producer::scene::{DEFAULT_SCENE_TOML, RegimeKind, apply_override};

@@ -1,4 +1,4 @@
-//! Vapour transport (issue 3 item 3): the boundary-layer formula, flux
+//! Vapour transport: the boundary-layer formula, flux
 //! balance at every unknown, and agreement of the solver strategies.
 
 use rand::{RngExt, SeedableRng};

@@ -1,4 +1,4 @@
-//! The viscous regime (Eq. 2, issue 6): conservation, the two viscosity
+//! The viscous regime (Eq. 2): conservation, the two viscosity
 //! limits, the meniscus conditions at every event, water between the
 //! limits, bad input.
 

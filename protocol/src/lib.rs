@@ -3,6 +3,9 @@
 //! transports that carry messages (MCAP file, MCAP stream on a pipe,
 //! in-process channel).
 //!
+//! How the crates fit together, the shared conventions (lattice numbering,
+//! units) and where to extend: `docs/architecture.md`.
+//!
 //! This crate owns *what* is exchanged and *how it travels*. It must not
 //! know any physics: no pore network, no DEM, no material parameters.
 //!

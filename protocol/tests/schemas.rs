@@ -167,7 +167,7 @@ fn bincode_schemas_document_the_layout() {
 
 #[test]
 fn equilibrium_reports_name_their_engines_measure() {
-    // The two engines measure different things (issue 8): the dynamic
+    // The two engines measure different things: the dynamic
     // engine's report carries `balance.unbalanced_ratio`, the static
     // one's `balance.residual`, never both, and the schema refuses a
     // report with both or neither.

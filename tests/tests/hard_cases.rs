@@ -1,4 +1,4 @@
-//! Hard cases stay numerically stable (issue 5): each asserts a finite state,
+//! Hard cases stay numerically stable: each asserts a finite state,
 //! bounded energy where that applies, and the expected outcome or a clear
 //! refusal. Mechanics cases replay hand-made frames; drying cases run the
 //! producer library.

@@ -216,11 +216,6 @@ impl Viscous {
             .collect()
     }
 
-    /// Mean meniscus iterations (linear solves) per rate evaluation.
-    pub fn mean_iterations(&self) -> f64 {
-        self.iterations as f64 / self.evaluations.max(1) as f64
-    }
-
     fn collect(&mut self, net: &Network, phase: &Phase) {
         self.menisci.clear();
         for &t in phase.meniscus_throats.as_slice() {

@@ -128,7 +128,7 @@ fn displacement_error(a: &Outcome, reference: &Outcome) -> f64 {
     norm(&diff) / norm(&reference.final_displacement_m).max(f64::MIN_POSITIVE)
 }
 
-/// Issue 8 item 5: crack counts by kind and period and wall time, static
+/// Crack counts by kind and period and wall time, static
 /// engine vs dynamic engine with step caps, on one recording (Table 2
 /// scene, force scale 7e-8 N, Table 1 material).
 fn static_vs_dynamic(lattice: [u32; 3], frictionless: bool) {
