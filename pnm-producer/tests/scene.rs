@@ -6,7 +6,18 @@ use pnm_producer::scene::{DEFAULT_SCENE_TOML, RegimeKind, apply_override};
 #[test]
 fn checked_in_default_scene_parses_to_the_default() {
     let parsed = Scene::from_toml_str(DEFAULT_SCENE_TOML, "default-scene.toml").unwrap();
-    assert_eq!(parsed, Scene::default());
+    // Every key at its default but the force scale, which the built-in
+    // scene sets to the paper scenes' value (a scene that gives none gets
+    // the physical (2σ/r̄)·L²): it is the Fig. 7 drying.
+    let mut expected = Scene::default();
+    expected.forces.scale_n = Some(7e-8);
+    assert_eq!(parsed, expected);
+    let fig7 = Scene::from_toml_str(
+        include_str!("../../scenes/fig7-nonviscous.toml"),
+        "fig7-nonviscous.toml",
+    )
+    .unwrap();
+    assert_eq!(parsed, fig7, "the built-in scene is scenes/fig7-nonviscous.toml");
     parsed.validate().unwrap();
     // Every key a scene knows appears in the default file (set or commented).
     for key in Scene::known_keys() {
