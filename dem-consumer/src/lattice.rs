@@ -1,73 +1,46 @@
-//! The simple cubic packing rebuilt from a recording header: particle and
-//! bond numbering, reference geometry.
-//!
-//! Particle `(i,j,k)` has index `i + Px·(j + Py·k)` and sits at `2R·(i,j,k)`
-//! (z up). There is one bond per lattice-neighbour pair. Bonds are stored by
-//! direction in *slots* indexed by their lower particle `p`, so the upper
-//! particle is always `p + stride(d)` with strides `(1, Px, Px·Py)`: the hot
-//! loop needs no index arrays. A slot whose upper neighbour would fall off
-//! the lattice holds no bond (its outputs stay zero).
-//!
-//! Public bond ids number the x-bonds first, then y, then z, each group in
-//! the order of the lower particle index (the paper's counts: 5×5×10 → 625,
-//! 10×10×20 → 5 500).
+//! The simple cubic packing rebuilt from a recording header: the shared
+//! numbering ([`protocol::lattice`]: particle index `i + Px·(j + Py·k)`,
+//! bonds by direction and slot, public ids x then y then z) plus the
+//! reference geometry: particle `(i,j,k)` sits at `2R·(i,j,k)` (z up).
+//! Bonds are stored by direction in *slots* indexed by their lower particle
+//! `p`, so the upper particle is always `p + stride(d)`: the hot loop needs
+//! no index arrays. A slot whose upper neighbour would fall off the lattice
+//! holds no bond (its outputs stay zero).
+
+use protocol::lattice::CubicLattice;
 
 use crate::error::DemError;
 
 /// Unit vectors of the three bond directions in the reference state.
 pub const AXES: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
+/// The numbering (its fields and methods through `Deref`) and the radius.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lattice {
-    /// Particles along x, y, z.
-    pub dims: [usize; 3],
+    numbering: CubicLattice,
     pub radius_m: f64,
-    /// Index offset from a particle to its +x, +y, +z neighbour.
-    pub strides: [usize; 3],
-    pub particle_count: usize,
-    /// Bonds in each direction: `(Px-1)·Py·Pz`, `Px·(Py-1)·Pz`, `Px·Py·(Pz-1)`.
-    pub bonds_per_dir: [usize; 3],
+}
+
+impl std::ops::Deref for Lattice {
+    type Target = CubicLattice;
+
+    fn deref(&self) -> &CubicLattice {
+        &self.numbering
+    }
 }
 
 impl Lattice {
     pub fn new(dims: [usize; 3], radius_m: f64) -> Result<Self, DemError> {
-        if dims.contains(&0) {
-            return Err(DemError::Geometry(format!(
-                "lattice {dims:?} has an empty dimension"
-            )));
-        }
+        let numbering = CubicLattice::new(dims).map_err(|e| DemError::Geometry(e.to_string()))?;
         if !(radius_m.is_finite() && radius_m > 0.0) {
             return Err(DemError::Geometry(format!(
                 "particle radius {radius_m} m is not a positive finite number"
             )));
         }
-        let [px, py, pz] = dims;
-        let particle_count = px
-            .checked_mul(py)
-            .and_then(|v| v.checked_mul(pz))
-            .filter(|&n| n <= u32::MAX as usize)
-            .ok_or_else(|| DemError::Geometry(format!("lattice {dims:?} is too large")))?;
-        let bonds_per_dir = [(px - 1) * py * pz, px * (py - 1) * pz, px * py * (pz - 1)];
         Ok(Self {
-            dims,
+            numbering,
             radius_m,
-            strides: [1, px, px * py],
-            particle_count,
-            bonds_per_dir,
         })
-    }
-
-    pub fn bond_count(&self) -> usize {
-        self.bonds_per_dir.iter().sum()
-    }
-
-    pub fn index(&self, i: usize, j: usize, k: usize) -> usize {
-        i + self.dims[0] * (j + self.dims[1] * k)
-    }
-
-    pub fn coords(&self, p: usize) -> [usize; 3] {
-        let [px, py, _] = self.dims;
-        [p % px, (p / px) % py, p / (px * py)]
     }
 
     /// Reference (undeformed) centre of particle `p`.
@@ -76,158 +49,11 @@ impl Lattice {
         let s = 2.0 * self.radius_m;
         [s * c[0] as f64, s * c[1] as f64, s * c[2] as f64]
     }
-
-    /// Whether slot `p` of direction `d` holds a bond (its +d neighbour exists).
-    pub fn slot_has_bond(&self, d: usize, p: usize) -> bool {
-        p < self.particle_count && self.coords(p)[d] + 1 < self.dims[d]
-    }
-
-    /// Public id of the bond in slot `p` of direction `d` (None if no bond).
-    pub fn bond_id(&self, d: usize, p: usize) -> Option<u32> {
-        if !self.slot_has_bond(d, p) {
-            return None;
-        }
-        let [px, py, _] = self.dims;
-        let [i, j, k] = self.coords(p);
-        let offset: usize = self.bonds_per_dir[..d].iter().sum();
-        let within = match d {
-            0 => (px - 1) * (j + py * k) + i,
-            1 => px * (py - 1) * k + px * j + i,
-            _ => p,
-        };
-        Some((offset + within) as u32)
-    }
-
-    /// Inverse of [`Self::bond_id`]: direction and slot (= lower particle).
-    pub fn bond_slot(&self, id: u32) -> Option<(usize, usize)> {
-        let mut id = id as usize;
-        let [px, py, _] = self.dims;
-        for d in 0..3 {
-            if id < self.bonds_per_dir[d] {
-                let p = match d {
-                    0 => {
-                        let row = id / (px - 1);
-                        row * px + id % (px - 1)
-                    }
-                    1 => {
-                        let per_layer = px * (py - 1);
-                        let k = id / per_layer;
-                        k * px * py + id % per_layer
-                    }
-                    _ => id,
-                };
-                return Some((d, p));
-            }
-            id -= self.bonds_per_dir[d];
-        }
-        None
-    }
-
-    /// Every slot that holds a bond, as `(d, p)`: by direction, then by
-    /// lower particle — the order of the slot arrays, which every sum over
-    /// bonds follows (floating-point sums must not depend on the loop that
-    /// visits them). Coordinates are stepped, not divided out per slot.
-    pub fn slots(&self) -> Slots {
-        Slots {
-            dims: self.dims,
-            d: 0,
-            c: [0; 3],
-            p: 0,
-        }
-    }
-
-    /// Particles joined by the bond in slot `p` of direction `d`.
-    pub fn bond_particles(&self, d: usize, p: usize) -> [u32; 2] {
-        [p as u32, (p + self.strides[d]) as u32]
-    }
-}
-
-/// Iterator of [`Lattice::slots`]; owns a copy of the dimensions, so the
-/// lattice (or a struct holding it) may be changed while it runs.
-#[derive(Debug, Clone)]
-pub struct Slots {
-    dims: [usize; 3],
-    d: usize,
-    /// Coordinates of particle `p`.
-    c: [usize; 3],
-    p: usize,
-}
-
-impl Iterator for Slots {
-    type Item = (usize, usize);
-
-    fn next(&mut self) -> Option<(usize, usize)> {
-        while self.d < 3 {
-            if self.c[2] == self.dims[2] {
-                self.d += 1;
-                self.c = [0; 3];
-                self.p = 0;
-                continue;
-            }
-            let (d, p, c) = (self.d, self.p, self.c);
-            self.p += 1;
-            self.c[0] += 1;
-            if self.c[0] == self.dims[0] {
-                self.c[0] = 0;
-                self.c[1] += 1;
-                if self.c[1] == self.dims[1] {
-                    self.c[1] = 0;
-                    self.c[2] += 1;
-                }
-            }
-            if c[d] + 1 < self.dims[d] {
-                return Some((d, p));
-            }
-        }
-        None
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn slots_are_the_bonded_slots_in_slot_array_order() {
-        for dims in [[1, 1, 1], [1, 3, 2], [4, 1, 1], [5, 5, 10], [3, 4, 5]] {
-            let l = Lattice::new(dims, 1.0).unwrap();
-            let expected: Vec<(usize, usize)> = (0..3)
-                .flat_map(|d| (0..l.particle_count).map(move |p| (d, p)))
-                .filter(|&(d, p)| l.slot_has_bond(d, p))
-                .collect();
-            let got: Vec<(usize, usize)> = l.slots().collect();
-            assert_eq!(got, expected, "{dims:?}");
-            assert_eq!(got.len(), l.bond_count(), "{dims:?}");
-        }
-    }
-
-    #[test]
-    fn bond_counts_match_the_paper() {
-        // Known counts (paper): 5×5×10 → 625 bonds, 10×10×20 → 5 500.
-        assert_eq!(Lattice::new([5, 5, 10], 1.0).unwrap().bond_count(), 625);
-        assert_eq!(Lattice::new([10, 10, 20], 1.0).unwrap().bond_count(), 5500);
-    }
-
-    #[test]
-    fn bond_ids_are_dense_ordered_and_invertible() {
-        let l = Lattice::new([3, 4, 5], 1.0).unwrap();
-        let mut next = 0u32;
-        for d in 0..3 {
-            for p in 0..l.particle_count {
-                if let Some(id) = l.bond_id(d, p) {
-                    // x-bonds first, then y, then z, each by lower particle index.
-                    assert_eq!(id, next);
-                    next += 1;
-                    assert_eq!(l.bond_slot(id), Some((d, p)));
-                    let [a, b] = l.bond_particles(d, p);
-                    let (ca, cb) = (l.coords(a as usize), l.coords(b as usize));
-                    assert_eq!(cb[d], ca[d] + 1);
-                }
-            }
-        }
-        assert_eq!(next as usize, l.bond_count());
-        assert_eq!(l.bond_slot(next), None);
-    }
 
     #[test]
     fn rejects_empty_or_bad_geometry() {

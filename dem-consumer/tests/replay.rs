@@ -60,8 +60,8 @@ fn saturated_frame_compresses_mirror_symmetrically() {
     assert!(umax > 0.0);
     for p in 0..l.particle_count {
         let [i, j, k] = l.coords(p);
-        let mx = l.index(dims[0] - 1 - i, j, k);
-        let my = l.index(i, dims[1] - 1 - j, k);
+        let mx = l.index([dims[0] - 1 - i, j, k]);
+        let my = l.index([i, dims[1] - 1 - j, k]);
         let tol = 1e-9 * umax;
         assert!((u[p][0] + u[mx][0]).abs() <= tol, "x-mirror of u_x at {p}");
         assert!((u[p][1] - u[mx][1]).abs() <= tol);
@@ -71,9 +71,9 @@ fn saturated_frame_compresses_mirror_symmetrically() {
         assert!((u[p][2] - u[my][2]).abs() <= tol);
     }
     // Shrinkage: the x-faces move inwards, the top moves down relative to the bottom.
-    let face_x0 = l.index(0, 2, 5);
-    assert!(u[face_x0][0] > 0.0 && u[l.index(4, 2, 5)][0] < 0.0);
-    assert!(u[l.index(2, 2, 9)][2] < u[l.index(2, 2, 0)][2]);
+    let face_x0 = l.index([0, 2, 5]);
+    assert!(u[face_x0][0] > 0.0 && u[l.index([4, 2, 5])][0] < 0.0);
+    assert!(u[l.index([2, 2, 9])][2] < u[l.index([2, 2, 0])][2]);
 }
 
 fn drying_input(dims: [usize; 3], f: f64, frames: u64) -> Vec<Message> {

@@ -239,7 +239,7 @@ pub fn slice(rec: &Recording, f: &FrameInfo, target: f64, path: &Path) -> Result
     let [ex, _, ez] = l.extent_m();
     let mut items = Vec::new();
 
-    for p in 0..l.particle_count() {
+    for p in 0..l.particle_count {
         let [x, y, z] = l.position_m(p);
         if in_slab(y) {
             items.push(Item {

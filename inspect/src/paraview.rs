@@ -50,7 +50,7 @@ pub fn export(rec: &Recording, dir: &Path, every: usize) -> Result<ExportReport>
     }
     std::fs::create_dir_all(dir).map_err(|e| InspectError::output(dir, e))?;
     let l = &rec.lattice;
-    let n = l.particle_count();
+    let n = l.particle_count;
     let bonds = l.bonds();
     let points: Vec<[f64; 3]> = (0..n).map(|p| l.position_m(p)).collect();
     let lines: Vec<[u32; 2]> = bonds.iter().map(|b| b.particles).collect();

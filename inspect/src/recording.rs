@@ -181,7 +181,7 @@ impl Recording {
 
     /// Sizes every message must have for this lattice and network.
     fn check(&self) -> Result<()> {
-        let n = self.lattice.particle_count();
+        let n = self.lattice.particle_count;
         let bonds = self.lattice.bond_count();
         let bad = |reason: String| Err(InspectError::recording(&self.name, reason));
         for f in &self.forces {

@@ -99,7 +99,7 @@ pub fn build_updates(rec: &Recording, opts: &SceneOptions) -> Result<Vec<TimedUp
     let a = spacing / unit;
     let frames = timeline::frames(rec);
     let selected = timeline::decimate(frames.len(), opts.every);
-    let n = l.particle_count();
+    let n = l.particle_count;
     let bonds = l.bonds();
 
     // Scales shared by all updates, so sizes compare across time.

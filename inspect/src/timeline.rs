@@ -116,7 +116,7 @@ impl<'a> ForceReplay<'a> {
             name: &rec.name,
             frames: &rec.forces,
             next: 0,
-            state: vec![[0.0; 3]; rec.lattice.particle_count()],
+            state: vec![[0.0; 3]; rec.lattice.particle_count],
             keyframe_seen: false,
         }
     }

@@ -20,6 +20,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha12Rng;
 use rand_distr::{Distribution, Normal};
 
+use protocol::lattice::CubicLattice;
+
 use crate::error::Error;
 use crate::scene::{GAS_CONSTANT_J_MOL_K, Scene};
 
@@ -36,8 +38,8 @@ pub enum ThroatAxis {
 
 #[derive(Debug, Clone)]
 pub struct Network {
-    /// Particles per axis.
-    pub particles: [usize; 3],
+    /// The particle lattice's numbering (particles per axis in `dims`).
+    pub particles: CubicLattice,
     /// Pore cells per axis (`particles − 1`).
     pub cells: [usize; 3],
     pub cell_count: usize,
@@ -69,7 +71,7 @@ impl Network {
     /// Builds the network of a validated scene: radii drawn from the seeded
     /// truncated normal, or read from `network.radii_file`.
     pub fn build(scene: &Scene) -> Result<Self, Error> {
-        let mut net = Self::topology(scene);
+        let mut net = Self::topology(scene)?;
         net.throat_radius_m = match &scene.network.radii_file {
             Some(path) => read_radii(path, net.throat_count, net.particle_radius_m)?,
             None => draw_radii(
@@ -85,8 +87,13 @@ impl Network {
     }
 
     /// Numbering and adjacency, with all radii at the scene mean.
-    fn topology(scene: &Scene) -> Self {
+    fn topology(scene: &Scene) -> Result<Self, Error> {
         let p = scene.lattice.particles.map(|v| v as usize);
+        let particles = CubicLattice::new(p).map_err(|e| Error::InvalidValue {
+            key: "lattice.particles".into(),
+            value: format!("{p:?}"),
+            allowed: e.to_string(),
+        })?;
         let c = [p[0] - 1, p[1] - 1, p[2] - 1];
         let cell_count = c[0] * c[1] * c[2];
         let nx = (c[0] - 1) * c[1] * c[2];
@@ -132,7 +139,7 @@ impl Network {
         debug_assert_eq!(throat_nodes.len(), throat_count);
 
         let mut net = Network {
-            particles: p,
+            particles,
             cells: c,
             cell_count,
             throats_by_axis: [nx, ny, nz, ns],
@@ -151,7 +158,7 @@ impl Network {
             far_conductance: vec![0.0; node_count],
         };
         net.build_adjacency();
-        net
+        Ok(net)
     }
 
     fn build_adjacency(&mut self) {
@@ -234,13 +241,12 @@ impl Network {
     }
 
     pub fn particle_count(&self) -> usize {
-        self.particles.iter().product()
+        self.particles.particle_count
     }
 
     /// Solid bonds of the particle lattice (one per neighbour pair).
     pub fn bond_count(&self) -> usize {
-        let [px, py, pz] = self.particles;
-        (px - 1) * py * pz + px * (py - 1) * pz + px * py * (pz - 1)
+        self.particles.bond_count()
     }
 
     pub fn surface_throat_count(&self) -> usize {
@@ -334,7 +340,7 @@ impl Network {
             ThroatAxis::Surface => {
                 let i = t - nx - ny - nz;
                 let (a, b) = (i % cx, i / cx);
-                corners([a, b, self.particles[2] - 1], 0, 1)
+                corners([a, b, self.particles.dims[2] - 1], 0, 1)
             }
         }
     }
@@ -353,7 +359,7 @@ impl Network {
     }
 
     pub fn particle_index(&self, p: [usize; 3]) -> usize {
-        p[0] + self.particles[0] * (p[1] + self.particles[1] * p[2])
+        self.particles.index(p)
     }
 
     /// Liquid volume of a full throat: a cylinder of length L \[m³\].

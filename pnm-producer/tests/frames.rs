@@ -20,7 +20,7 @@ fn saturated_network_interior_is_force_free_and_surface_is_pushed_inward() {
     let net = Network::build(&s).unwrap();
     let phase = Phase::saturated(&net, 1000.0);
     let inc = Incidence::build(&net);
-    let [px, py, pz] = net.particles;
+    let [px, py, pz] = net.particles.dims;
     let mut forces = Vec::new();
     for k in 0..pz {
         for j in 0..py {

@@ -13,7 +13,7 @@
 //! codec) · [`topics`] · [`codec`] (bytes) · [`schema`] (the schema record of
 //! each topic, generated into `schemas/`) · [`transport`] (sink/source
 //! traits; [`transport::mcap`] file and stream, [`transport::channel`](mod@transport::channel)) ·
-//! [`interrupt`] (orderly stop on SIGINT/SIGTERM) · [`output`] (output
+//! [`lattice`] (particle and bond numbering) · [`interrupt`] (orderly stop on SIGINT/SIGTERM) · [`output`] (output
 //! files renamed into place when complete; an output that is an input
 //! refused) · [`stdio`] (text on stdout/stderr, failures as errors) ·
 //! [`period`] · [`time`].
@@ -21,6 +21,7 @@
 pub mod codec;
 pub mod error;
 pub mod interrupt;
+pub mod lattice;
 pub mod message;
 pub mod messages;
 pub mod output;
