@@ -15,22 +15,17 @@ pub enum Codec {
 
 impl Codec {
     /// The codec `topic` travels with; `None` for a topic this build does
-    /// not know. Bulk topics (one value per particle, bond or throat) use
-    /// bincode, everything else JSON.
+    /// not know.
     pub fn of_topic(topic: &str) -> Option<Codec> {
-        match topic {
-            topics::FORCES | topics::CONTACT_FORCES | topics::THROAT_GEOMETRY | topics::THROATS => {
-                Some(Codec::Bincode)
-            }
-            topics::HEADER
-            | topics::STATS
-            | topics::DRYING_END
-            | topics::BOND_BREAKS
-            | topics::EQUILIBRIUM
-            | topics::CRACK_COUNTS
-            | topics::SUMMARY => Some(Codec::Json),
-            _ => None,
+        macro_rules! codec_of {
+            ($($variant:ident($ty:ty) $konst:ident = $name:literal, $codec:ident, $file:literal;)*) => {
+                match topic {
+                    $(topics::$konst => Some(Codec::$codec),)*
+                    _ => None,
+                }
+            };
         }
+        topics::for_each_topic!(codec_of)
     }
 
     /// MCAP message encoding of a channel carrying this codec.
@@ -42,55 +37,33 @@ impl Codec {
     }
 }
 
-#[derive(Debug, Clone, PartialEq)]
-pub enum Message {
-    Header(RecordingHeader),
-    Forces(ForceFrame),
-    Stats(DryingStats),
-    DryingEnd(DryingEnd),
-    BondBreak(BondBreak),
-    Equilibrium(EquilibriumReport),
-    ContactForces(ContactForceSnapshot),
-    CrackCounts(FrameCrackCounts),
-    Summary(RunSummary),
-    ThroatGeometry(ThroatGeometry),
-    Throats(ThroatSaturations),
+macro_rules! message_enum {
+    ($($variant:ident($ty:ty) $konst:ident = $name:literal, $codec:ident, $file:literal;)*) => {
+        /// One message of any topic (the registry in [`crate::topics`]).
+        #[derive(Debug, Clone, PartialEq)]
+        pub enum Message {
+            $($variant($ty),)*
+        }
+
+        impl Message {
+            pub fn topic(&self) -> &'static str {
+                match self {
+                    $(Message::$variant(_) => topics::$konst,)*
+                }
+            }
+
+            /// How this message is encoded on the wire.
+            pub fn codec(&self) -> Codec {
+                match self {
+                    $(Message::$variant(_) => Codec::$codec,)*
+                }
+            }
+        }
+    };
 }
+topics::for_each_topic!(message_enum);
 
 impl Message {
-    pub fn topic(&self) -> &'static str {
-        match self {
-            Message::Header(_) => topics::HEADER,
-            Message::Forces(_) => topics::FORCES,
-            Message::Stats(_) => topics::STATS,
-            Message::DryingEnd(_) => topics::DRYING_END,
-            Message::BondBreak(_) => topics::BOND_BREAKS,
-            Message::Equilibrium(_) => topics::EQUILIBRIUM,
-            Message::ContactForces(_) => topics::CONTACT_FORCES,
-            Message::CrackCounts(_) => topics::CRACK_COUNTS,
-            Message::Summary(_) => topics::SUMMARY,
-            Message::ThroatGeometry(_) => topics::THROAT_GEOMETRY,
-            Message::Throats(_) => topics::THROATS,
-        }
-    }
-
-    /// How this message is encoded on the wire.
-    pub fn codec(&self) -> Codec {
-        match self {
-            Message::Forces(_)
-            | Message::ContactForces(_)
-            | Message::ThroatGeometry(_)
-            | Message::Throats(_) => Codec::Bincode,
-            Message::Header(_)
-            | Message::Stats(_)
-            | Message::DryingEnd(_)
-            | Message::BondBreak(_)
-            | Message::Equilibrium(_)
-            | Message::CrackCounts(_)
-            | Message::Summary(_) => Codec::Json,
-        }
-    }
-
     /// Drying time the message belongs to (0 for the header).
     pub fn time_s(&self) -> f64 {
         match self {

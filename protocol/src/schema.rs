@@ -76,45 +76,14 @@ macro_rules! topic_schema {
     };
 }
 
-/// Every topic this build reads and writes.
-pub static TOPICS: [TopicSchema; 11] = [
-    topic_schema!(topics::HEADER, Json, RecordingHeader, "pnm-header.json"),
-    topic_schema!(topics::FORCES, Bincode, ForceFrame, "pnm-forces.json"),
-    topic_schema!(topics::STATS, Json, DryingStats, "pnm-stats.json"),
-    topic_schema!(topics::DRYING_END, Json, DryingEnd, "pnm-end.json"),
-    topic_schema!(topics::BOND_BREAKS, Json, BondBreak, "dem-bond_breaks.json"),
-    topic_schema!(
-        topics::EQUILIBRIUM,
-        Json,
-        EquilibriumReport,
-        "dem-equilibrium.json"
-    ),
-    topic_schema!(
-        topics::CONTACT_FORCES,
-        Bincode,
-        ContactForceSnapshot,
-        "dem-contact_forces.json"
-    ),
-    topic_schema!(
-        topics::CRACK_COUNTS,
-        Json,
-        FrameCrackCounts,
-        "dem-crack_counts.json"
-    ),
-    topic_schema!(topics::SUMMARY, Json, RunSummary, "dem-summary.json"),
-    topic_schema!(
-        topics::THROAT_GEOMETRY,
-        Bincode,
-        ThroatGeometry,
-        "pnm-throat_geometry.json"
-    ),
-    topic_schema!(
-        topics::THROATS,
-        Bincode,
-        ThroatSaturations,
-        "pnm-throats.json"
-    ),
-];
+macro_rules! topic_schemas {
+    ($($variant:ident($ty:ty) $konst:ident = $name:literal, $codec:ident, $file:literal;)*) => {
+        /// Every topic this build reads and writes, in registry order.
+        pub static TOPICS: [TopicSchema; topics::ALL.len()] =
+            [$(topic_schema!(topics::$konst, $codec, $ty, $file)),*];
+    };
+}
+topics::for_each_topic!(topic_schemas);
 
 /// The schema record of `topic`, if this build knows the topic.
 pub fn for_topic(topic: &str) -> Option<&'static TopicSchema> {

@@ -5,7 +5,9 @@
 use ::bincode::config::standard;
 use serde::de::DeserializeOwned;
 
-use super::{check_major, decode_by_topic, decode_error, encode_error, with_body};
+use super::{
+    body_arms, check_major, decode_arms, decode_by_topic, decode_error, encode_error, with_body,
+};
 use crate::{Message, ProtocolError, ProtocolVersion, topics};
 
 pub fn encode(msg: &Message) -> Result<Vec<u8>, ProtocolError> {

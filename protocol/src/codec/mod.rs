@@ -70,49 +70,43 @@ pub(crate) fn check_major(found: u16) -> Result<(), ProtocolError> {
     }
 }
 
-/// Builds the [`Message`] variant of `topic` from a decoder of its body type.
-/// Both codecs share this table, so topic → type lives in one place.
-macro_rules! decode_by_topic {
-    ($topic:expr, $decode:ident, $bytes:expr) => {{
-        use crate::Message;
-        use crate::topics;
+macro_rules! decode_arms {
+    (($topic:expr, $decode:ident, $bytes:expr)
+     $($variant:ident($ty:ty) $konst:ident = $name:literal, $codec:ident, $file:literal;)*) => {
         match $topic {
-            topics::HEADER => $decode($topic, $bytes).map(Message::Header),
-            topics::FORCES => $decode($topic, $bytes).map(Message::Forces),
-            topics::STATS => $decode($topic, $bytes).map(Message::Stats),
-            topics::DRYING_END => $decode($topic, $bytes).map(Message::DryingEnd),
-            topics::BOND_BREAKS => $decode($topic, $bytes).map(Message::BondBreak),
-            topics::EQUILIBRIUM => $decode($topic, $bytes).map(Message::Equilibrium),
-            topics::CONTACT_FORCES => $decode($topic, $bytes).map(Message::ContactForces),
-            topics::CRACK_COUNTS => $decode($topic, $bytes).map(Message::CrackCounts),
-            topics::SUMMARY => $decode($topic, $bytes).map(Message::Summary),
-            topics::THROAT_GEOMETRY => $decode($topic, $bytes).map(Message::ThroatGeometry),
-            topics::THROATS => $decode($topic, $bytes).map(Message::Throats),
+            $(crate::topics::$konst => $decode($topic, $bytes).map(crate::Message::$variant),)*
             other => Err(crate::codec::decode_error(
                 other,
                 "no message type is known for this topic",
             )),
         }
-    }};
+    };
+}
+pub(crate) use decode_arms;
+
+/// Builds the [`Message`] variant of `topic` from a decoder of its body type
+/// (the registry in [`crate::topics`]).
+macro_rules! decode_by_topic {
+    ($topic:expr, $decode:ident, $bytes:expr) => {
+        crate::topics::for_each_topic!(decode_arms, ($topic, $decode, $bytes))
+    };
 }
 pub(crate) use decode_by_topic;
 
-/// Applies `$f` to the body of any [`Message`] (every body is `Serialize`).
+macro_rules! body_arms {
+    (($msg:expr, $body:ident, $e:expr)
+     $($variant:ident($ty:ty) $konst:ident = $name:literal, $codec:ident, $file:literal;)*) => {
+        match $msg {
+            $(crate::Message::$variant($body) => $e,)*
+        }
+    };
+}
+pub(crate) use body_arms;
+
+/// Applies `$e` to the body of any [`Message`] (every body is `Serialize`).
 macro_rules! with_body {
     ($msg:expr, $body:ident => $e:expr) => {
-        match $msg {
-            crate::Message::Header($body) => $e,
-            crate::Message::Forces($body) => $e,
-            crate::Message::Stats($body) => $e,
-            crate::Message::DryingEnd($body) => $e,
-            crate::Message::BondBreak($body) => $e,
-            crate::Message::Equilibrium($body) => $e,
-            crate::Message::ContactForces($body) => $e,
-            crate::Message::CrackCounts($body) => $e,
-            crate::Message::Summary($body) => $e,
-            crate::Message::ThroatGeometry($body) => $e,
-            crate::Message::Throats($body) => $e,
-        }
+        crate::topics::for_each_topic!(body_arms, ($msg, $body, $e))
     };
 }
 pub(crate) use with_body;
