@@ -2,6 +2,7 @@
 //! scratch buffers and counters, and the single explicit step that every
 //! dynamic engine is built from.
 
+use crate::balance::unbalanced_ratio;
 use crate::contact::ContactLaw;
 use crate::contact_bond::ContactBond;
 use crate::damping::ViscousTable;
@@ -14,7 +15,6 @@ use crate::kernel::{
 use crate::lattice::{AXES, Lattice};
 use crate::material::{BondModel, Material};
 use crate::parallel_bond::{BondLoad, ParallelBond};
-use crate::relax::unbalanced_ratio;
 use crate::rigid_body::RigidBodyHold;
 use crate::state::{Bonds, Particles};
 use crate::timestep::{BondSprings, TimeStepBound, critical_time_step};

@@ -30,6 +30,7 @@
 // (`cargo doc --document-private-items`); links to them are intended.
 #![allow(rustdoc::private_intra_doc_links)]
 
+pub mod balance;
 pub mod bond_creation;
 pub mod cli;
 pub mod contact;
@@ -46,6 +47,7 @@ pub mod material;
 pub mod parallel_bond;
 pub mod progress;
 pub mod relax;
+pub mod relaxation;
 pub mod replay;
 pub mod rigid_body;
 pub mod state;

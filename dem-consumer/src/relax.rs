@@ -2,30 +2,8 @@
 //! second (static, implicit) engine can sit beside the dynamic one: the
 //! replay only calls [`Relaxation::relax`] on an [`Engine`].
 //!
-//! **Unbalanced-force ratio** (the convergence measure, defined only here):
-//!
-//! ```text
-//!            mean_p |F_ext,p + Σ_b F_b→p|
-//! ratio = ───────────────────────────────────────────────
-//!          max( mean_b |F_b,elastic| , mean_p |F_ext,p| )
-//! ```
-//!
-//! Numerator: the net force on each particle (capillary + all interaction
-//! forces including dashpots, before local damping), averaged over all
-//! particles. Denominator: the elastic interaction force (contact + bond,
-//! without dashpots) averaged over all lattice-neighbour pairs (broken and
-//! separated pairs count as zero), or the mean applied force if that is
-//! larger — the guard that keeps the ratio finite and ≤ 1 at the first step
-//! of a loading, when no interaction carries force yet. Zero numerator
-//! (e.g. all forces zero) gives 0. Moments are not part of the measure.
-//! Measured at the forces of each step (before that step's integration).
-//! Particles held fixed (inverse mass 0; only tests do this) are left out
-//! of the numerator: their net force is a support reaction. For the same
-//! reason the net forces are taken less the reaction of the support that
-//! holds the aggregate's rigid-body motion (their projection on the held
-//! rigid modes, [`crate::rigid_body::RigidBodyHold::unsupported_force_sum_n`]):
-//! the dead capillary loads have a moment of order u/R in the deformed
-//! configuration, which the support carries.
+//! The convergence measure is in [`crate::balance`]; the trait and the
+//! outcome in [`crate::relaxation`] (re-exported here).
 
 use protocol::Balance;
 
@@ -36,56 +14,12 @@ use crate::parallel_bond::BondLoad;
 use crate::static_relax::{StaticRelaxation, StaticSettings};
 use crate::vec3::{V3, add, scale, sub};
 
-/// The convergence measure; see the module documentation.
-pub fn unbalanced_ratio(
-    net_force_sum_n: f64,
-    particles: usize,
-    interaction_force_sum_n: f64,
-    bonds: usize,
-    mean_external_force_n: f64,
-) -> f64 {
-    let num = net_force_sum_n / particles.max(1) as f64;
-    let den = (interaction_force_sum_n / bonds.max(1) as f64).max(mean_external_force_n);
-    if num == 0.0 {
-        0.0
-    } else if den > 0.0 {
-        num / den
-    } else {
-        f64::INFINITY
-    }
-}
-
-/// What relaxing one frame achieved.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RelaxOutcome {
-    pub steps: u64,
-    /// The engine's distance from equilibrium (its own measure).
-    pub balance: Balance,
-    pub converged: bool,
-    pub kinetic_energy_j: f64,
-    pub max_displacement_m: f64,
-    pub bonds_broken: u32,
-    /// The frame was cut short by SIGINT/SIGTERM
-    /// ([`protocol::interrupt::requested`]): the state is whatever the
-    /// engine had reached, and the replay stops after reporting it.
-    pub interrupted: bool,
-}
+pub use crate::balance::unbalanced_ratio;
+pub use crate::relaxation::{RelaxOutcome, Relaxation};
 
 /// Steps of the dynamic engine between two looks at the interrupt flag (an
 /// atomic load: free at this spacing; a frame can run 10⁶ steps).
 const INTERRUPT_POLL_STEPS: u64 = 256;
-
-/// A way of bringing the model to equilibrium under its current external
-/// forces. `on_break(bond id, event, step within the frame)` is called for
-/// every bond that breaks, in order.
-pub trait Relaxation {
-    fn name(&self) -> &'static str;
-    fn relax(
-        &mut self,
-        dem: &mut Dem,
-        on_break: &mut dyn FnMut(u32, &BreakEvent, u64),
-    ) -> RelaxOutcome;
-}
 
 /// Damped explicit dynamic relaxation: step until the ratio is below the
 /// tolerance or the step cap is reached (the paper: 500 steps). The ratio

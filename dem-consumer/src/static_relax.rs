@@ -127,7 +127,7 @@ use crate::dem::Dem;
 use crate::kernel::{BreakEvent, MODEL_CONTACT, MODEL_PARALLEL};
 use crate::lattice::{AXES, Lattice};
 use crate::parallel_bond::{BondLoad, ParallelBond};
-use crate::relax::{RelaxOutcome, Relaxation};
+use crate::relaxation::{RelaxOutcome, Relaxation};
 use crate::timestep::{self, M12};
 use crate::vec3::{V3, add, cross, dot, norm, scale, sub};
 
