@@ -15,11 +15,12 @@ use crate::static_relax::{StaticRelaxation, StaticSettings};
 use crate::vec3::{V3, add, scale, sub};
 
 pub use crate::balance::unbalanced_ratio;
-pub use crate::relaxation::{RelaxOutcome, Relaxation};
+pub use crate::relaxation::{RelaxOutcome, Relaxation, StopRequest};
 
-/// Steps of the dynamic engine between two looks at the interrupt flag (an
-/// atomic load: free at this spacing; a frame can run 10⁶ steps).
-const INTERRUPT_POLL_STEPS: u64 = 256;
+/// Steps of the dynamic engine between two looks at its stop request (an
+/// atomic load for the signal flag: free at this spacing; a frame can run
+/// 10⁶ steps).
+pub const STOP_POLL_STEPS: u64 = 256;
 
 /// Damped explicit dynamic relaxation: step until the ratio is below the
 /// tolerance or the step cap is reached (the paper: 500 steps). The ratio
@@ -41,6 +42,8 @@ pub struct DynamicRelaxation {
     pub max_steps: u64,
     pub check_interval: u64,
     pub load_ramp_steps: u64,
+    /// Looked at every [`STOP_POLL_STEPS`] steps.
+    pub stop: StopRequest,
     /// The previous frame's forces (the ramp's start) and this frame's.
     ramp_from: Vec<V3>,
     ramp_to: Vec<V3>,
@@ -53,6 +56,7 @@ impl DynamicRelaxation {
             max_steps,
             check_interval,
             load_ramp_steps,
+            stop: StopRequest::NEVER,
             ramp_from: Vec::new(),
             ramp_to: Vec::new(),
         }
@@ -102,7 +106,7 @@ impl Relaxation for DynamicRelaxation {
         }
         let mut interrupted = false;
         while steps < self.max_steps {
-            if steps.is_multiple_of(INTERRUPT_POLL_STEPS) && protocol::interrupt::requested() {
+            if steps.is_multiple_of(STOP_POLL_STEPS) && self.stop.requested() {
                 interrupted = true;
                 break;
             }
@@ -160,6 +164,14 @@ impl Engine {
             EngineKind::Static => {
                 Engine::Static(Box::new(StaticRelaxation::new(StaticSettings::default())))
             }
+        }
+    }
+
+    /// Who may ask the engine to stop mid-frame.
+    pub fn set_stop_request(&mut self, stop: StopRequest) {
+        match self {
+            Engine::Dynamic(e) => e.stop = stop,
+            Engine::Static(e) => e.stop = stop,
         }
     }
 

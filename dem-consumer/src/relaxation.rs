@@ -18,9 +18,9 @@ pub struct RelaxOutcome {
     pub kinetic_energy_j: f64,
     pub max_displacement_m: f64,
     pub bonds_broken: u32,
-    /// The frame was cut short by SIGINT/SIGTERM
-    /// ([`protocol::interrupt::requested`]): the state is whatever the
-    /// engine had reached, and the replay stops after reporting it.
+    /// The frame was cut short by the engine's [`StopRequest`] (the replay
+    /// passes SIGINT/SIGTERM): the state is whatever the engine had
+    /// reached, and the replay stops after reporting it.
     pub interrupted: bool,
 }
 
@@ -34,4 +34,38 @@ pub trait Relaxation {
         dem: &mut Dem,
         on_break: &mut dyn FnMut(u32, &BreakEvent, u64),
     ) -> RelaxOutcome;
+}
+
+/// Asks a running engine to stop at its next look (a frame can take an
+/// hour). The physics does not know where the request comes from: the
+/// replay injects the process's signal flag, tests their own; by default
+/// nothing asks. Engines compare equal regardless of it.
+#[derive(Clone, Copy)]
+pub struct StopRequest(pub fn() -> bool);
+
+impl StopRequest {
+    /// The request that never comes.
+    pub const NEVER: StopRequest = StopRequest(|| false);
+
+    pub fn requested(&self) -> bool {
+        (self.0)()
+    }
+}
+
+impl Default for StopRequest {
+    fn default() -> Self {
+        Self::NEVER
+    }
+}
+
+impl PartialEq for StopRequest {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for StopRequest {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("StopRequest")
+    }
 }

@@ -25,7 +25,7 @@ use crate::error::DemError;
 use crate::frame::{apply, lattice_from_header};
 use crate::kernel::BreakEvent;
 use crate::material::{BondCreation, BondModel, MaterialSource};
-use crate::relax::{Engine, Relaxation};
+use crate::relax::{Engine, Relaxation, StopRequest};
 
 /// Status of a run that processed its whole input.
 pub const COMPLETE: &str = "complete";
@@ -163,7 +163,8 @@ pub fn replay_with(
 fn start(h: &RecordingHeader, src: &MaterialSource, threads: usize) -> Result<Running, DemError> {
     let lattice = lattice_from_header(h)?;
     let material = src.resolve(h.particle_radius_m, h.force_scale_n)?;
-    let engine = Engine::for_material(&material);
+    let mut engine = Engine::for_material(&material);
+    engine.set_stop_request(StopRequest(protocol::interrupt::requested));
     let dem = Dem::new(lattice, material, threads)?;
     Ok(Running {
         dem,

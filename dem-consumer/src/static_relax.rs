@@ -127,7 +127,7 @@ use crate::dem::Dem;
 use crate::kernel::{BreakEvent, MODEL_CONTACT, MODEL_PARALLEL};
 use crate::lattice::{AXES, Lattice};
 use crate::parallel_bond::{BondLoad, ParallelBond};
-use crate::relaxation::{RelaxOutcome, Relaxation};
+use crate::relaxation::{RelaxOutcome, Relaxation, StopRequest};
 use crate::timestep::{self, M12};
 use crate::vec3::{V3, add, cross, dot, norm, scale, sub};
 
@@ -266,6 +266,8 @@ pub struct StaticRelaxation {
     state: Option<Box<Solver>>,
     /// Why the last frame could not be solved, if it could not.
     pub last_error: Option<String>,
+    /// Looked at before every Tresca round.
+    pub stop: StopRequest,
 }
 
 impl PartialEq for StaticRelaxation {
@@ -281,6 +283,7 @@ impl StaticRelaxation {
             settings,
             state: None,
             last_error: None,
+            stop: StopRequest::NEVER,
         }
     }
 
@@ -1254,7 +1257,7 @@ impl Relaxation for StaticRelaxation {
             s.anderson.reset();
             let mut loose = first_loose;
             for _ in 0..self.settings.max_limit_iterations.max(1) {
-                if protocol::interrupt::requested() {
+                if self.stop.requested() {
                     interrupted = true;
                     break;
                 }
