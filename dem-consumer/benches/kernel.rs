@@ -3,9 +3,10 @@
 //! inside the step loop (must be 0); relaxation steps per frame over a
 //! synthetic drying and the cost of a full 10×10×20 coupled run.
 //!
-//! `cargo bench -p dem-consumer --bench kernel` (add `-- --quick` for a
-//! short run). Set `DEM_BENCH_RECORDING=path.mcap` to also replay a real
-//! producer recording against Table 1.
+//! `cargo bench -p dem-consumer --bench kernel -- --help` lists the
+//! options: `--quick`, the lattice sizes and thread counts to measure, a
+//! real producer recording to replay against Table 1, the measure
+//! interval, and a single long profiling run.
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -14,6 +15,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
+use clap::Parser;
 use common::*;
 use dem_consumer::{Dem, Lattice};
 use protocol::Message;
@@ -82,12 +84,14 @@ fn load_average() -> String {
         .unwrap_or_default()
 }
 
-fn measure(dims: [usize; 3], text: &str, threads: usize, budget_s: f64) -> Rate {
+fn measure(
+    dims: [usize; 3],
+    text: &str,
+    threads: usize,
+    budget_s: f64,
+    measure_every: u64,
+) -> Rate {
     let mut dem = loaded(dims, text, threads);
-    let measure_every = std::env::var("DEM_BENCH_MEASURE_EVERY")
-        .ok()
-        .and_then(|v| v.parse::<u64>().ok())
-        .unwrap_or(1);
     let mut n = 0u64;
     let mut step = |dem: &mut Dem| {
         n += 1;
@@ -124,20 +128,72 @@ fn measure(dims: [usize; 3], text: &str, threads: usize, budget_s: f64) -> Rate 
     }
 }
 
+/// Kernel benchmark of the DEM step (Table 1 material unless --set).
+#[derive(Parser, Debug)]
+#[command(name = "kernel-bench")]
+struct Options {
+    /// Short measurements (0.3 s per row instead of 1.5 s; 20 frames of
+    /// synthetic drying instead of 100).
+    #[arg(long)]
+    quick: bool,
+    /// Lattices to measure, e.g. `5x5x10,40x40x80`.
+    #[arg(long, value_delimiter = ',', value_parser = parse_dims,
+          default_value = "5x5x10,10x10x20,20x20x40,40x40x80")]
+    sizes: Vec<[usize; 3]>,
+    /// Thread counts per lattice; the speed-up column is against the first.
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    threads: Vec<usize>,
+    /// Also replay this producer recording against Table 1 (one thread).
+    #[arg(long, value_name = "MCAP")]
+    recording: Option<String>,
+    /// Evaluate the balance sums every N steps (1: every step, the worst case).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    measure_every: u64,
+    /// Only one 3-s measurement at 10x10x20, one thread (to profile the
+    /// hot loop, e.g. under `perf record`).
+    #[arg(long)]
+    profile: bool,
+    /// Material override for --profile, `KEY=VALUE` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE", requires = "profile")]
+    overrides: Vec<String>,
+    /// Passed by `cargo bench`; ignored.
+    #[arg(long, hide = true)]
+    bench: bool,
+}
+
+fn parse_dims(s: &str) -> Result<[usize; 3], String> {
+    let v: Vec<usize> = s
+        .split('x')
+        .map(|n| n.trim().parse::<usize>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{s:?}: {e}"))?;
+    match v.as_slice() {
+        &[a, b, c] if a > 0 && b > 0 && c > 0 => Ok([a, b, c]),
+        _ => Err(format!(
+            "{s:?}: expected three positive sizes like 10x10x20"
+        )),
+    }
+}
+
 fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
+    let o = Options::parse();
+    if o.threads.contains(&0) {
+        eprintln!("kernel-bench: --threads: every count must be at least 1");
+        std::process::exit(2);
+    }
+    let quick = o.quick;
     let budget = if quick { 0.3 } else { 1.5 };
-    if std::env::var("DEM_BENCH_PROFILE").is_ok() {
-        // One long measurement to profile the hot loop (perf record …).
-        let extra: Vec<String> = std::env::var("DEM_BENCH_SET")
-            .map(|v| v.split(';').map(String::from).collect())
-            .unwrap_or_default();
+    let every = o.measure_every;
+    if o.profile {
         let mut src = source(ALUMINA, &[]);
-        for e in &extra {
-            src.set(e).unwrap();
+        for e in &o.overrides {
+            if let Err(err) = src.set(e) {
+                eprintln!("kernel-bench: --set {e}: {err}");
+                std::process::exit(2);
+            }
         }
         let text = toml::to_string(&src.table).unwrap();
-        let r = measure([10, 10, 20], &text, 1, 3.0);
+        let r = measure([10, 10, 20], &text, 1, 3.0, every);
         println!("{:.3e} bond-steps per CPU-s", r.bond_steps_cpu_s);
         return;
     }
@@ -149,12 +205,16 @@ fn main() {
         "| lattice | bonds | threads | bond-steps/s | particle-steps/s | bond-steps per CPU-s (1 thread) | speed-up | allocations in step loop |"
     );
     println!("|---|---:|---:|---:|---:|---:|---:|---:|");
-    for dims in [[5, 5, 10], [10, 10, 20], [20, 20, 40], [40, 40, 80]] {
+    for &dims in &o.sizes {
         let bonds = Lattice::new(dims, R).unwrap().bond_count();
-        let one = measure(dims, ALUMINA, 1, budget);
-        let two = measure(dims, ALUMINA, 2, budget);
-        for (t, r) in [(1, &one), (2, &two)] {
-            let cpu = if t == 1 {
+        let rates: Vec<(usize, Rate)> = o
+            .threads
+            .iter()
+            .map(|&t| (t, measure(dims, ALUMINA, t, budget, every)))
+            .collect();
+        let first = rates[0].1.bond_steps_s;
+        for (t, r) in &rates {
+            let cpu = if *t == 1 {
                 format!("{:.3e}", r.bond_steps_cpu_s)
             } else {
                 "–".into()
@@ -169,7 +229,7 @@ fn main() {
                 r.bond_steps_s,
                 r.particle_steps_s,
                 cpu,
-                r.bond_steps_s / one.bond_steps_s,
+                r.bond_steps_s / first,
                 r.allocs
             );
         }
@@ -181,7 +241,7 @@ fn main() {
         ("soft-gel (contact bonds, no rotation)", GEL),
         ("contacts only", CONTACTS),
     ] {
-        let r = measure([10, 10, 20], text, 1, budget);
+        let r = measure([10, 10, 20], text, 1, budget, every);
         println!(
             "| {name} | {:.3e} | {:.3e} | {:.3e} |",
             r.bond_steps_s, r.bond_steps_cpu_s, r.particle_steps_s
@@ -204,9 +264,15 @@ fn main() {
     let wall = t.elapsed().as_secs_f64();
     report_relaxation(&out, &summary, wall, true);
 
-    if let Ok(path) = std::env::var("DEM_BENCH_RECORDING") {
+    if let Some(path) = &o.recording {
         println!("\n## Full coupled run: {path} against Table 1, 1 thread\n");
-        let mut src = protocol::transport::open_source(&path).expect("open the recording");
+        let mut src = match protocol::transport::open_source(path) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("kernel-bench: --recording {path}: {e}");
+                std::process::exit(2);
+            }
+        };
         let mut sink = protocol::transport::MemorySink::default();
         let t = Instant::now();
         let summary = dem_consumer::replay::replay(
