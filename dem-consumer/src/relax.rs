@@ -11,7 +11,7 @@ use crate::dem::Dem;
 use crate::kernel::BreakEvent;
 use crate::material::{EngineKind, Material};
 use crate::parallel_bond::BondLoad;
-use crate::static_relax::{StaticRelaxation, StaticSettings};
+use crate::static_relax::{StaticError, StaticRelaxation, StaticSettings};
 use crate::vec3::{V3, add, scale, sub};
 
 pub use crate::balance::unbalanced_ratio;
@@ -177,10 +177,10 @@ impl Engine {
 
     /// Why the last frame could not be relaxed at all (a failed
     /// factorisation of the static engine), if so.
-    pub fn failure(&self) -> Option<&str> {
+    pub fn failure(&self) -> Option<&StaticError> {
         match self {
             Engine::Dynamic(_) => None,
-            Engine::Static(e) => e.last_error.as_deref(),
+            Engine::Static(e) => e.last_error.as_ref(),
         }
     }
 

@@ -121,6 +121,7 @@ mod stiffness;
 use protocol::Balance;
 
 use factor::Factor;
+pub use factor::FactorError;
 
 use crate::contact_bond::ContactBond;
 use crate::dem::Dem;
@@ -265,7 +266,7 @@ pub struct StaticRelaxation {
     pub settings: StaticSettings,
     state: Option<Box<Solver>>,
     /// Why the last frame could not be solved, if it could not.
-    pub last_error: Option<String>,
+    pub last_error: Option<StaticError>,
     /// Looked at before every Tresca round.
     pub stop: StopRequest,
 }
@@ -538,12 +539,32 @@ fn solve3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     Some(inv)
 }
 
+/// Why a frame could not be solved at all (as opposed to not converging).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StaticError {
+    /// The sparse Cholesky factor of the stiffness could not be made.
+    #[error("{0}")]
+    Factor(#[from] factor::FactorError),
+    /// Part of the aggregate slid away: the frame has no quasi-static
+    /// answer in this model.
+    #[error(
+        "no quasi-static equilibrium: particle {particle} slid {slid_m:.3e} m, more than \
+         {RUNAWAY_RADII} radii of {radius_m:.3e} m (part of the aggregate is loaded past what \
+         its bonds and friction hold); the dynamic engine follows such runaway loads"
+    )]
+    Runaway {
+        particle: usize,
+        slid_m: f64,
+        radius_m: f64,
+    },
+}
+
 fn mat_vec(m: &[[f64; 3]; 3], v: V3) -> V3 {
     [dot(m[0], v), dot(m[1], v), dot(m[2], v)]
 }
 
 impl Solver {
-    fn new(dem: &Dem, settings: &StaticSettings) -> Result<Self, String> {
+    fn new(dem: &Dem, settings: &StaticSettings) -> Result<Self, StaticError> {
         let l = &dem.lattice;
         let n = l.particle_count;
         let ndof = 6 * n;
@@ -646,7 +667,7 @@ impl Solver {
     /// Refresh the stiffness codes of the current state (and its clusters
     /// when they changed); factorise `K0` if there is none yet or the held
     /// DOFs changed.
-    fn prepare(&mut self, dem: &Dem) -> Result<bool, String> {
+    fn prepare(&mut self, dem: &Dem) -> Result<bool, StaticError> {
         let sig = self.signature(dem);
         let changed = sig != self.codes;
         if changed || self.clusters_stale {
@@ -664,13 +685,10 @@ impl Solver {
     }
 
     /// `K0 := K` of the current state (codes refreshed by [`Self::prepare`]).
-    fn refactor(&mut self, dem: &Dem) -> Result<(), String> {
+    fn refactor(&mut self, dem: &Dem) -> Result<(), StaticError> {
         self.assemble(dem);
         let t = std::time::Instant::now();
-        let factor = self
-            .factor
-            .as_mut()
-            .ok_or_else(|| "no factor".to_string())?;
+        let factor = self.factor.as_mut().ok_or(factor::FactorError::Missing)?;
         let res = factor.factorise(&self.col_ptr, &self.row_idx, &self.values);
         self.counters.factor_time_s += t.elapsed().as_secs_f64();
         self.counters.factorisations += 1;
@@ -857,7 +875,7 @@ impl Solver {
     /// `OUTER_CAP ‖F‖` (inexact outer iteration). Returns (reached that
     /// tolerance or the laws' round-off floor, the tolerance was the tight
     /// one).
-    fn solve_round(&mut self, dem: &mut Dem, loose: f64) -> Result<(bool, bool), String> {
+    fn solve_round(&mut self, dem: &mut Dem, loose: f64) -> Result<(bool, bool), StaticError> {
         let mut nonlinear = self.linearise(dem);
         self.prepare(dem)?;
         // The force scale of the tolerances: this frame's load, or the
@@ -1161,14 +1179,14 @@ impl Solver {
 /// hold). The frame then has no quasi-static answer in this model, and
 /// iterating on it only slides further (a 4×4×4 lattice at 10³× the bond
 /// strength slid 35 m in 22 525 Tresca solves, 400 s, before this check).
-fn runaway(dem: &Dem, radius: f64) -> Result<(), String> {
+fn runaway(dem: &Dem, radius: f64) -> Result<(), StaticError> {
     let (p, u) = dem.farthest_particle();
     if u > RUNAWAY_RADII * radius {
-        return Err(format!(
-            "no quasi-static equilibrium: particle {p} slid {u:.3e} m, more than {RUNAWAY_RADII} \
-             radii of {radius:.3e} m (part of the aggregate is loaded past what its bonds and \
-             friction hold); the dynamic engine follows such runaway loads"
-        ));
+        return Err(StaticError::Runaway {
+            particle: p,
+            slid_m: u,
+            radius_m: radius,
+        });
     }
     Ok(())
 }

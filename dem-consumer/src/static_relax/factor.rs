@@ -187,12 +187,25 @@ impl std::fmt::Debug for Factor {
     }
 }
 
-fn scratch_for(symbolic: &SymbolicCholesky<usize>) -> Result<MemBuffer, String> {
+/// Why the sparse Cholesky factor could not be made (faer's reason).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FactorError {
+    #[error("Cholesky scratch: {0}")]
+    Scratch(String),
+    #[error("symbolic Cholesky failed: {0}")]
+    Symbolic(String),
+    #[error("Cholesky factorisation failed: {0}")]
+    Numeric(String),
+    #[error("no factor")]
+    Missing,
+}
+
+fn scratch_for(symbolic: &SymbolicCholesky<usize>) -> Result<MemBuffer, FactorError> {
     let req = StackReq::any_of(&[
         symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
         symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
     ]);
-    MemBuffer::try_new(req).map_err(|e| format!("Cholesky scratch: {e:?}"))
+    MemBuffer::try_new(req).map_err(|e| FactorError::Scratch(format!("{e:?}")))
 }
 
 impl Clone for Factor {
@@ -212,7 +225,7 @@ impl Clone for Factor {
 
 impl Factor {
     /// Analyse the lower-triangle CSC pattern (`col_ptr`, `row_idx`).
-    pub fn analyse(col_ptr: &[usize], row_idx: &[usize]) -> Result<Self, String> {
+    pub fn analyse(col_ptr: &[usize], row_idx: &[usize]) -> Result<Self, FactorError> {
         let ndof = col_ptr.len() - 1;
         let sym = SymbolicSparseColMatRef::new_checked(ndof, ndof, col_ptr, None, row_idx);
         let symbolic = factorize_symbolic_cholesky(
@@ -224,7 +237,7 @@ impl Factor {
                 ..Default::default()
             },
         )
-        .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
+        .map_err(|e| FactorError::Symbolic(format!("{e:?}")))?;
         let scratch = scratch_for(&symbolic)?;
         Ok(Self {
             values: vec![0.0; symbolic.len_val()],
@@ -253,7 +266,7 @@ impl Factor {
         col_ptr: &[usize],
         row_idx: &[usize],
         values: &[f64],
-    ) -> Result<(), String> {
+    ) -> Result<(), FactorError> {
         self.ready = false;
         let n = self.ndof;
         let sym = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
@@ -267,7 +280,7 @@ impl Factor {
                 MemStack::new(&mut self.scratch),
                 Default::default(),
             )
-            .map_err(|e| format!("Cholesky factorisation failed: {e:?}"))?;
+            .map_err(|e| FactorError::Numeric(format!("{e:?}")))?;
         self.ready = true;
         Ok(())
     }
