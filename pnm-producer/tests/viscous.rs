@@ -6,7 +6,7 @@ mod common;
 
 use common::{record, scene};
 use pnm_producer::phase::NodeState;
-use pnm_producer::regime::{Regime, Viscous};
+use pnm_producer::regime::{Regime, RegimeError, Viscous};
 use pnm_producer::scene::{RegimeKind, Scene};
 use pnm_producer::{Error, Silent, Simulation};
 use protocol::transport::MemorySink;
@@ -422,7 +422,7 @@ impl Regime for CappedLater {
         phase: &pnm_producer::phase::Phase,
         changed: pnm_producer::regime::FluxChange<'_>,
         out: &mut Vec<(u32, f64)>,
-    ) -> Result<(), String> {
+    ) -> Result<(), RegimeError> {
         self.calls += 1;
         if self.calls == 20 {
             self.inner.set_max_iterations(1);

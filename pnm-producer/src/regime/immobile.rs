@@ -4,7 +4,7 @@
 
 use protocol::EffectCounter;
 
-use super::{CLUSTER_LABELLING, FluxChange, Regime};
+use super::{CLUSTER_LABELLING, FluxChange, Regime, RegimeError};
 use crate::network::Network;
 use crate::phase::{Emptied, Phase};
 
@@ -22,7 +22,7 @@ impl Regime for Immobile {
         phase: &Phase,
         _changed: FluxChange<'_>,
         out: &mut Vec<(u32, f64)>,
-    ) -> Result<(), String> {
+    ) -> Result<(), RegimeError> {
         // Every meniscus throat drains, so every one is visited anyway.
         out.clear();
         for &t in phase.meniscus_throats.as_slice() {

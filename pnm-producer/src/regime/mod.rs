@@ -32,6 +32,34 @@ pub enum FluxChange<'a> {
     Nodes(&'a [u32]),
 }
 
+/// Why a regime has no rates for the current state; the event loop stops
+/// with it (as a stall naming the event).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RegimeError {
+    #[error(
+        "meniscus iteration did not converge in {iterations} iterations \
+         (liquid.regime = \"viscous\"); menisci (throat ids) that {kind}: {throats:?}"
+    )]
+    MeniscusIteration {
+        iterations: u32,
+        /// "still switching" or "switched state more than once".
+        kind: &'static str,
+        throats: Vec<u32>,
+    },
+    #[error(
+        "liquid pressure solve: residual above {tolerance_kg_s:e} kg/s after {iterations} CG \
+         iterations on a fresh factor"
+    )]
+    PressureSolve {
+        tolerance_kg_s: f64,
+        iterations: u32,
+    },
+    #[error("symbolic Cholesky of the liquid pressure system failed: {0}")]
+    SymbolicFactor(String),
+    #[error("Cholesky factorisation of the liquid pressure system failed: {0}")]
+    NumericFactor(String),
+}
+
 pub trait Regime {
     fn name(&self) -> &'static str;
 
@@ -45,7 +73,7 @@ pub trait Regime {
         phase: &Phase,
         changed: FluxChange<'_>,
         out: &mut Vec<(u32, f64)>,
-    ) -> Result<(), String>;
+    ) -> Result<(), RegimeError>;
 
     /// Throat `t` emptied; `phase` is already updated, `changed` holds the
     /// nodes that changed state in this emptying.

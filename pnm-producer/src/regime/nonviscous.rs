@@ -17,7 +17,7 @@ use std::collections::BinaryHeap;
 
 use protocol::EffectCounter;
 
-use super::{CLUSTER_LABELLING, FluxChange, Regime};
+use super::{CLUSTER_LABELLING, FluxChange, Regime, RegimeError};
 use crate::clusters::{Change, Clusters, NO_CLUSTER};
 use crate::network::{NO_THROAT, Network};
 use crate::phase::{Emptied, IndexSet, Phase};
@@ -144,7 +144,7 @@ impl Regime for Nonviscous {
         phase: &Phase,
         changed: FluxChange<'_>,
         out: &mut Vec<(u32, f64)>,
-    ) -> Result<(), String> {
+    ) -> Result<(), RegimeError> {
         match changed {
             FluxChange::Nodes(nodes)
                 if !self.recount

@@ -46,7 +46,7 @@ use std::time::Instant;
 
 use protocol::EffectCounter;
 
-use super::{CLUSTER_LABELLING, FluxChange, Regime};
+use super::{CLUSTER_LABELLING, FluxChange, Regime, RegimeError};
 use crate::clusters::Clusters;
 use crate::network::Network;
 use crate::phase::{Emptied, NodeState, Phase};
@@ -323,7 +323,7 @@ impl Viscous {
     }
 
     /// Solves for the pressures; returns the nodal imbalance accepted [kg/s].
-    fn solve(&mut self, net: &Network, phase: &Phase, tol_kg_s: f64) -> Result<f64, String> {
+    fn solve(&mut self, net: &Network, phase: &Phase, tol_kg_s: f64) -> Result<f64, RegimeError> {
         for m in &self.menisci {
             if m.cell != NO_NODE {
                 self.extra[m.cell as usize] = 0.0;
@@ -351,7 +351,7 @@ impl Viscous {
         net: &Network,
         phase: &Phase,
         out: &mut Vec<(u32, f64)>,
-    ) -> Result<(), String> {
+    ) -> Result<(), RegimeError> {
         self.collect(net, phase);
         let total: f64 = self.menisci.iter().map(|m| m.evaporation_kg_s).sum();
         let margin = SWITCH_MARGIN * total;
@@ -378,10 +378,11 @@ impl Viscous {
                     } else {
                         "switched state more than once"
                     };
-                    return Err(format!(
-                        "meniscus iteration did not converge in {iterations} iterations \
-                         (liquid.regime = \"viscous\"); menisci (throat ids) that {kind}: {oscillating:?}"
-                    ));
+                    return Err(RegimeError::MeniscusIteration {
+                        iterations,
+                        kind,
+                        throats: oscillating,
+                    });
                 }
                 let accepted = self.solve(net, phase, SOLVE_TOLERANCE * total)?;
                 iterations += 1;
@@ -466,7 +467,7 @@ impl Regime for Viscous {
         phase: &Phase,
         _changed: FluxChange<'_>,
         out: &mut Vec<(u32, f64)>,
-    ) -> Result<(), String> {
+    ) -> Result<(), RegimeError> {
         let t0 = Instant::now();
         let result = self.evaluate(net, phase, out);
         if result.is_err() {

@@ -28,6 +28,7 @@ use faer::{MatMut, Side};
 
 use crate::network::{NO_THROAT, Network};
 use crate::phase::{NodeState, Phase};
+use crate::regime::RegimeError;
 
 const NOT_IN: u32 = u32::MAX;
 
@@ -112,7 +113,7 @@ impl FlowSolver {
     }
 
     /// Pattern over the cells that are liquid now.
-    fn repattern(&mut self, net: &Network, phase: &Phase) -> Result<(), String> {
+    fn repattern(&mut self, net: &Network, phase: &Phase) -> Result<(), RegimeError> {
         self.index = vec![NOT_IN; net.cell_count];
         self.cells.clear();
         for c in 0..net.cell_count {
@@ -165,9 +166,10 @@ impl FlowSolver {
         self.symbolic = if m > 0 {
             let sym =
                 SymbolicSparseColMatRef::new_checked(m, m, &self.col_ptr, None, &self.row_idx);
-            Some(SymbolicLlt::try_new(sym, Side::Lower).map_err(|e| {
-                format!("symbolic Cholesky of the liquid pressure system failed: {e:?}")
-            })?)
+            Some(
+                SymbolicLlt::try_new(sym, Side::Lower)
+                    .map_err(|e| RegimeError::SymbolicFactor(format!("{e:?}")))?,
+            )
         } else {
             None
         };
@@ -189,14 +191,14 @@ impl FlowSolver {
         Ok(())
     }
 
-    fn factorise(&mut self) -> Result<(), String> {
+    fn factorise(&mut self) -> Result<(), RegimeError> {
         let t0 = Instant::now();
         let r = self.factorise_inner();
         self.factorisation_time_s += t0.elapsed().as_secs_f64();
         r
     }
 
-    fn factorise_inner(&mut self) -> Result<(), String> {
+    fn factorise_inner(&mut self) -> Result<(), RegimeError> {
         let m = self.cells.len();
         let Some(symbolic) = &self.symbolic else {
             return Ok(());
@@ -217,9 +219,8 @@ impl FlowSolver {
         }
         let sym = SymbolicSparseColMatRef::new_checked(m, m, &self.col_ptr, None, &self.row_idx);
         let mat = SparseColMatRef::new(sym, &self.values);
-        let llt = Llt::try_new_with_symbolic(symbolic.clone(), mat, Side::Lower).map_err(|e| {
-            format!("Cholesky factorisation of the liquid pressure system failed: {e:?}")
-        })?;
+        let llt = Llt::try_new_with_symbolic(symbolic.clone(), mat, Side::Lower)
+            .map_err(|e| RegimeError::NumericFactor(format!("{e:?}")))?;
         self.llt = Some(llt);
         self.factorisations += 1;
         self.refactor_next = false;
@@ -266,7 +267,7 @@ impl FlowSolver {
         rhs: &[f64],
         p: &mut [f64],
         tol_kg_s: f64,
-    ) -> Result<f64, String> {
+    ) -> Result<f64, RegimeError> {
         let liquid_cells = self
             .cells
             .iter()
@@ -317,9 +318,10 @@ impl FlowSolver {
                 break;
             }
             if attempt == 1 {
-                return Err(format!(
-                    "liquid pressure solve: residual above {tol:e} kg/s after {iterations} CG iterations on a fresh factor"
-                ));
+                return Err(RegimeError::PressureSolve {
+                    tolerance_kg_s: tol,
+                    iterations,
+                });
             }
         }
         if iterations > REFACTOR_AFTER {
