@@ -17,7 +17,10 @@ fn checked_in_default_scene_parses_to_the_default() {
         "fig7-nonviscous.toml",
     )
     .unwrap();
-    assert_eq!(parsed, fig7, "the built-in scene is scenes/fig7-nonviscous.toml");
+    assert_eq!(
+        parsed, fig7,
+        "the built-in scene is scenes/fig7-nonviscous.toml"
+    );
     parsed.validate().unwrap();
     // Every key a scene knows appears in the default file (set or commented).
     for key in Scene::known_keys() {
