@@ -169,6 +169,15 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
             }
         }
     }
+    // The last lines a newcomer sees after the main job: what to run next
+    // to look at the file just written.
+    if !cli.quiet
+        && code == 0
+        && let Some(text) = progress::look_at_it(&targets, &progress::Viewers::find())
+        && eprint(&text).is_err()
+    {
+        code = 1;
+    }
     Ok(code)
 }
 

@@ -379,3 +379,41 @@ fn a_renamed_topic_or_field_is_caught() {
         );
     }
 }
+
+/// The main job ends by naming its output and the commands that show it,
+/// and the layout those lines name is the one checked above.
+#[test]
+fn the_consumer_ends_by_naming_the_output_and_how_to_look_at_it() {
+    let dir = scratch_dir("look-at-it");
+    let run = dir.join("run.mcap");
+    let mut producer = Command::new(binary("pnm-producer"))
+        .args(SCENE)
+        .args(["--out", "-"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let o = Command::new(binary("dem-consumer"))
+        .args(["--input", "-", "--material"])
+        .arg(workspace_root().join("materials/stiff-alumina.toml"))
+        .args(["--threads", "1", "--out"])
+        .arg(&run)
+        .stdin(producer.stdout.take().unwrap())
+        .output()
+        .unwrap();
+    assert!(producer.wait().unwrap().success());
+    let err = String::from_utf8(o.stderr).unwrap();
+    assert!(o.status.success(), "{err}");
+    let last: Vec<&str> = err.lines().rev().take(3).collect();
+    let run = run.display().to_string();
+    assert!(last[2].ends_with(&format!("→ {run}")), "{err}");
+    assert!(last[1].starts_with("figures:  "), "{err}");
+    assert!(last[1].contains(&format!(" plot {run} --out ")), "{err}");
+    assert!(last[0].starts_with("Foxglove: "), "{err}");
+    assert!(last[0].contains(&format!(" scene {run} ")), "{err}");
+    let layout = last[0].rsplit(' ').next().unwrap();
+    assert_eq!(
+        std::fs::canonicalize(layout).unwrap(),
+        std::fs::canonicalize(workspace_root().join(LAYOUT)).unwrap(),
+        "{err}"
+    );
+}
