@@ -52,6 +52,12 @@ pub struct Cli {
     /// sets than N more than N threads compute. Results do not depend on N.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// How an output file is cut into chunks, the part a killed run's file
+    /// keeps: `frame` (one per frame, and per 1 MiB within a frame) or a
+    /// size such as `4MiB` (better compression of small frames; a kill
+    /// loses up to that much). A stream sends every message at once either way.
+    #[arg(long, value_name = "frame|SIZE", default_value = "frame", value_parser = protocol::transport::Chunking::parse)]
+    pub chunks: protocol::transport::Chunking,
     /// Print nothing but errors.
     #[arg(long)]
     pub quiet: bool,
@@ -63,6 +69,26 @@ pub struct Cli {
 
 /// Messages in flight per replay.
 const FANOUT_CAPACITY: usize = 16;
+
+/// `--threads` may ask for at most this many threads per available core:
+/// results do not depend on the count, and beyond the cores threads only
+/// compete (100 000 of them took 35 s to spawn before the OS refused).
+pub const MAX_THREADS_PER_CORE: usize = 8;
+
+/// The `--threads` budget: all cores by default; 0 or more than
+/// [`MAX_THREADS_PER_CORE`] × the cores is a usage error.
+fn thread_budget(asked: Option<usize>) -> Result<usize, DemError> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let Some(n) = asked else { return Ok(cores) };
+    let max = MAX_THREADS_PER_CORE * cores;
+    if n == 0 || n > max {
+        return Err(DemError::Usage(format!(
+            "--threads {n}: allowed 1 to {max} ({MAX_THREADS_PER_CORE} per core, {cores} cores \
+             available); results do not depend on the thread count"
+        )));
+    }
+    Ok(n)
+}
 
 /// Run the command; returns the process exit code (0 = every set complete).
 pub fn run(cli: Cli) -> Result<i32, DemError> {
@@ -105,10 +131,7 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
     inputs.extend(cli.materials.iter().map(|p| End::Path(p)));
     let outputs: Vec<End> = targets.iter().map(|t| End::output(t)).collect();
     protocol::output::refuse_inputs_as_outputs(&inputs, &outputs)?;
-    let total_threads = cli
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
+    let total_threads = thread_budget(cli.threads)?;
     let kernel_threads = (total_threads / sets.len()).max(1);
     protocol::interrupt::install()?;
     // The input first, then every output, before any work: a missing input
@@ -122,7 +145,7 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
     }
     let mut sinks = Vec::new();
     for t in &targets {
-        sinks.push(protocol::transport::open_sink(t)?);
+        sinks.push(protocol::transport::open_sink_with(t, cli.chunks)?);
     }
     let names: Vec<String> = sets.iter().map(|m| m.name.clone()).collect();
     if let Some(bars) = (!cli.quiet).then(|| progress::bars(&names)).flatten() {

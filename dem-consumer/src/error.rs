@@ -19,7 +19,8 @@ pub enum DemError {
     #[error("{0}")]
     Usage(String),
     #[error(
-        "interrupted by signal during frame {0} (reported unconverged; the output holds every frame up to it)"
+        "interrupted by signal during frame {0} (the output holds every frame before it, and this \
+         frame's equilibrium report, unconverged, if the engine had measured its balance)"
     )]
     Interrupted(u64),
 }

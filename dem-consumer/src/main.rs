@@ -8,7 +8,14 @@ fn main() {
         Ok(code) => std::process::exit(code),
         Err(e) => {
             protocol::stdio::report("dem-consumer", &e);
-            std::process::exit(2);
+            // A signal while a FIFO waits for its other end is an
+            // interruption, not bad input.
+            let code = if protocol::interrupt::requested() {
+                protocol::interrupt::exit_code()
+            } else {
+                2
+            };
+            std::process::exit(code);
         }
     }
 }

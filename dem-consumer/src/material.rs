@@ -303,7 +303,12 @@ pub struct MaterialSource {
 
 impl MaterialSource {
     pub fn read(path: &Path) -> Result<Self, DemError> {
-        let text = std::fs::read_to_string(path).map_err(|e| DemError::Material {
+        let text = protocol::input::read_text(
+            path,
+            protocol::input::MAX_SETTINGS_FILE_BYTES,
+            "material file",
+        )
+        .map_err(|e| DemError::Material {
             path: path.display().to_string(),
             reason: e.to_string(),
         })?;

@@ -88,6 +88,10 @@ impl MessageSink for ProgressSink {
         self.inner.write(msg)
     }
 
+    fn checkpoint(&mut self) -> Result<(), ProtocolError> {
+        self.inner.checkpoint()
+    }
+
     fn finish(&mut self) -> Result<(), ProtocolError> {
         self.bar.finish_and_clear();
         self.inner.finish()

@@ -24,7 +24,7 @@ use crate::dem::Dem;
 use crate::error::DemError;
 use crate::frame::{apply, lattice_from_header};
 use crate::kernel::BreakEvent;
-use crate::material::{BondCreation, BondModel, MaterialSource};
+use crate::material::{BondCreation, BondModel, EngineKind, MaterialSource};
 use crate::relax::{Engine, Relaxation, StopRequest};
 
 /// Status of a run that processed its whole input.
@@ -133,6 +133,13 @@ pub fn replay_with(
     if status.is_none() && !header_seen {
         status = Some("the recording has no header".into());
     }
+    if status.is_none() && run.as_ref().is_some_and(|r| r.frames == 0) {
+        status = Some(format!(
+            "the recording has no force frames ({}): nothing to relax (a consumer's output, a \
+             visualisation file, or a drying run with output.forces = false?)",
+            protocol::topics::FORCES
+        ));
+    }
     let mut status = status.unwrap_or_else(|| COMPLETE.to_string());
     if let Some(r) = run.as_mut()
         && r.dem.material.snapshot_last
@@ -160,9 +167,50 @@ pub fn replay_with(
     summary
 }
 
+/// Memory a replay needs at least, per particle with the dynamic engine
+/// (0.8 KiB measured, peak resident size, at 20×20×40 and 40×40×80) and
+/// per particle^(4/3) with the static engine, whose sparse factorisation
+/// fills in as a 3-D mesh does (2.2 KiB measured at 10×10×20 and
+/// 20×20×40; 40×40×80 passed 19 GB). A header refused for these figures
+/// could never have been replayed.
+const MIN_BYTES_PER_PARTICLE_DYNAMIC: f64 = 512.0;
+const MIN_BYTES_PER_PARTICLE_4_3_STATIC: f64 = 2048.0;
+
+/// Refuses a header whose lattice could not be replayed in the memory this
+/// process may use, before anything is allocated.
+fn check_memory(h: &RecordingHeader, engine: EngineKind) -> Result<(), DemError> {
+    let n: f64 = h.lattice.iter().map(|&p| f64::from(p)).product();
+    let (need, engine_name) = match engine {
+        EngineKind::Dynamic => (n * MIN_BYTES_PER_PARTICLE_DYNAMIC, "dynamic"),
+        EngineKind::Static => (
+            n.powf(4.0 / 3.0) * MIN_BYTES_PER_PARTICLE_4_3_STATIC,
+            "static",
+        ),
+    };
+    let [px, py, pz] = h.lattice;
+    let what = format!("replaying a {px}×{py}×{pz} lattice with the {engine_name} engine");
+    // `as` saturates: an absurd need stays absurd.
+    protocol::input::check_memory(need as u64, &what)
+        .map_err(|reason| DemError::Recording(format!("header: {reason}")))
+}
+
 fn start(h: &RecordingHeader, src: &MaterialSource, threads: usize) -> Result<Running, DemError> {
+    if h.keyframe_interval == 0 {
+        return Err(DemError::Recording(
+            "header: keyframe_interval = 0: a keyframe interval is ≥ 1 (frame 0 and every \
+             interval-th frame carry every particle's force)"
+                .into(),
+        ));
+    }
+    if !(h.force_scale_n.is_finite() && h.force_scale_n > 0.0) {
+        return Err(DemError::Recording(format!(
+            "header: force_scale_n = {} N: a force scale is finite and > 0",
+            h.force_scale_n
+        )));
+    }
     let lattice = lattice_from_header(h)?;
     let material = src.resolve(h.particle_radius_m, h.force_scale_n)?;
+    check_memory(h, material.engine)?;
     let mut engine = Engine::for_material(&material);
     engine.set_stop_request(StopRequest(protocol::interrupt::requested));
     let dem = Dem::new(lattice, material, threads)?;
@@ -195,6 +243,31 @@ impl Running {
                 reason: format!(
                     "time {} s / saturation {} is not finite",
                     f.time_s, f.saturation
+                ),
+            });
+        }
+        if f.time_s < 0.0 {
+            return Err(DemError::BadFrame {
+                frame: f.seq,
+                reason: format!("time_s = {} s: drying time is ≥ 0", f.time_s),
+            });
+        }
+        if self.last_seq.is_some() && f.time_s < self.last_time_s {
+            return Err(DemError::BadFrame {
+                frame: f.seq,
+                reason: format!(
+                    "time_s = {} s is before the previous frame's {} s: drying time never \
+                     goes back",
+                    f.time_s, self.last_time_s
+                ),
+            });
+        }
+        if !(0.0..=1.0).contains(&f.saturation) {
+            return Err(DemError::BadFrame {
+                frame: f.seq,
+                reason: format!(
+                    "saturation = {}: a saturation is within 0..=1",
+                    f.saturation
                 ),
             });
         }
@@ -265,6 +338,13 @@ impl Running {
                 reason: format!("{} engine could not relax it: {reason}", self.engine.name()),
             });
         }
+        if out.interrupted && !out.balance.value().is_finite() {
+            // Stopped before the engine first measured its balance (the
+            // dynamic engine starts from ∞): nothing to report for the
+            // frame, and the run ends as interrupted, not as a numerical
+            // failure.
+            return Err(DemError::Interrupted(f.seq));
+        }
         if !out.balance.value().is_finite() {
             // Never written: JSON has no NaN/∞, and a reader could not
             // tell it from a real value.
@@ -311,6 +391,8 @@ impl Running {
         if every > 0 && f.seq.is_multiple_of(every) {
             self.snapshot(sink)?;
         }
+        // The frame's records are complete: a run killed from here on keeps them.
+        sink.checkpoint()?;
         Ok(())
     }
 

@@ -9,6 +9,7 @@ mod exits;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
+use std::time::Duration;
 
 use exits::*;
 
@@ -30,11 +31,17 @@ fn material() -> String {
 
 /// A scratch directory holding `in.mcap`, a two-frame synthetic drying.
 fn dir(name: &str) -> PathBuf {
+    dir_with(name, 2)
+}
+
+/// A scratch directory holding `in.mcap`, a synthetic drying of `frames`
+/// frames.
+fn dir_with(name: &str, frames: u64) -> PathBuf {
     let d = scratch(env!("CARGO_TARGET_TMPDIR"), "dem-output-safety", name);
     let f = 1e-8;
     let mut sink = McapSink::create_file(&d.join("in.mcap")).unwrap();
     sink.write(&Message::Header(header([5, 5, 10], f))).unwrap();
-    for m in synthetic_drying([5, 5, 10], f, 2) {
+    for m in synthetic_drying([5, 5, 10], f, frames) {
         sink.write(&m).unwrap();
     }
     sink.finish().unwrap();
@@ -205,4 +212,243 @@ fn closed_or_full_stdout_and_stderr_are_errors_not_panics() {
     assert_eq!(o.status.code(), Some(1));
     let o = sh("exec \"$0\" --help > /dev/full", &d);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+}
+
+/// Row 5: a replay killed with SIGKILL (or by the OOM killer) leaves its
+/// output under the temporary name, readable up to the last frame it
+/// finished: the header, then every frame's records in order, then an
+/// error saying the file is a killed run's, cut after them.
+#[test]
+fn row5_a_killed_replay_leaves_every_finished_frame_readable() {
+    let d = dir_with("killed", 2000);
+    let mut child = consumer(&["--input", "in.mcap", "--out", "out.mcap"], &d)
+        .spawn()
+        .unwrap();
+    let partial = d.join(format!(".out.mcap.partial-{}", child.id()));
+    let counts = |m: &[Message]| {
+        m.iter()
+            .filter(|m| matches!(m, Message::CrackCounts(_)))
+            .count()
+    };
+    wait_for_messages(&partial, 3, counts, Duration::from_secs(30), "frames");
+    kill("-KILL", child.id());
+    child.wait().unwrap();
+    assert!(
+        !d.join("out.mcap").exists(),
+        "never finished, never renamed"
+    );
+    let (msgs, err) = read_back(&partial);
+    assert!(matches!(msgs[0], Message::Header(_)));
+    let frames: Vec<u64> = msgs
+        .iter()
+        .filter_map(|m| match m {
+            Message::CrackCounts(c) => Some(c.frame_seq),
+            _ => None,
+        })
+        .collect();
+    assert!(frames.len() >= 3, "{frames:?}");
+    assert_eq!(frames, (0..frames.len() as u64).collect::<Vec<_>>());
+    // Nothing of a frame after the last complete one: it was in the open chunk.
+    let last = *frames.last().unwrap();
+    assert!(
+        msgs.iter().all(|m| match m {
+            Message::Equilibrium(e) => e.frame_seq <= last,
+            _ => true,
+        }),
+        "a frame's records are kept whole or not at all"
+    );
+    let err = err.expect("a killed run's file has no end").to_string();
+    assert!(
+        err.contains(&format!("truncated after message {}", msgs.len())) && err.contains("killed"),
+        "{err}"
+    );
+}
+
+/// Row 2: two SIGTERMs at once (what `timeout` sends: to the child and to
+/// its process group) still end the replay cleanly: exit 143, the
+/// finished output (status "interrupted …") in place, no temporary left.
+#[test]
+fn row2_two_signals_at_once_finish_the_output() {
+    let d = dir_with("two-signals", 2000);
+    let mut child = consumer(&["--input", "in.mcap", "--out", "out.mcap"], &d)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let partial = d.join(format!(".out.mcap.partial-{}", child.id()));
+    let counts = |m: &[Message]| {
+        m.iter()
+            .filter(|m| matches!(m, Message::CrackCounts(_)))
+            .count()
+    };
+    wait_for_messages(&partial, 1, counts, Duration::from_secs(30), "frames");
+    kill("-TERM", child.id());
+    kill("-TERM", child.id());
+    assert_eq!(child.wait().unwrap().code(), Some(143));
+    let (msgs, err) = read_back(&d.join("out.mcap"));
+    assert!(err.is_none(), "{err:?}");
+    match msgs.last() {
+        Some(Message::Summary(s)) => assert!(s.status.starts_with("interrupted"), "{}", s.status),
+        other => panic!("the output does not end with a summary: {other:?}"),
+    }
+    assert!(partials(&d).is_empty(), "{:?}", partials(&d));
+}
+
+/// Row 6: a frame interrupted before the dynamic engine first measured
+/// its balance (here it never would: the check interval is 10⁹ steps) is
+/// an interruption, not "a non-finite unbalanced_ratio (inf)".
+#[test]
+fn row6_an_interrupt_is_reported_as_an_interrupt() {
+    let d = dir("row6");
+    let child = consumer(&["--input", "in.mcap", "--out", "out.mcap"], &d)
+        .args(["--set", "relaxation.max_steps=2000000000"])
+        .args(["--set", "relaxation.check_interval=1000000000"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    kill("-INT", child.id());
+    kill("-INT", child.id());
+    let o = child.wait_with_output().unwrap();
+    fails(&o, 130, &["interrupted by signal during frame 0"]);
+    assert!(!stderr(&o).contains("non-finite"), "{}", stderr(&o));
+    let (msgs, err) = read_back(&d.join("out.mcap"));
+    assert!(err.is_none(), "{err:?}");
+    match msgs.last() {
+        Some(Message::Summary(s)) => {
+            assert!(
+                s.status.starts_with("interrupted by signal during frame 0"),
+                "{}",
+                s.status
+            );
+        }
+        other => panic!("the output does not end with a summary: {other:?}"),
+    }
+}
+
+/// Row 10: `--input` or `--out` a FIFO that nobody opens from the other
+/// end waits, but SIGTERM ends the wait: exit 143 at once, naming it.
+#[test]
+fn row10_a_fifo_without_partner_is_interruptible() {
+    let d = dir("fifo");
+    assert!(
+        Command::new("mkfifo")
+            .arg(d.join("x.fifo"))
+            .status()
+            .unwrap()
+            .success()
+    );
+    for (args, partner) in [
+        (["--input", "x.fifo", "--out", "out.mcap"], "writer"),
+        (["--input", "in.mcap", "--out", "x.fifo"], "reader"),
+    ] {
+        let child = consumer(&args, &d).stderr(Stdio::piped()).spawn().unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        let t0 = std::time::Instant::now();
+        kill("-TERM", child.id());
+        let o = child.wait_with_output().unwrap();
+        assert!(t0.elapsed() < Duration::from_secs(5));
+        fails(
+            &o,
+            143,
+            &["x.fifo", "interrupted", &format!("waiting for a {partner}")],
+        );
+        assert!(!d.join("out.mcap").exists());
+    }
+}
+
+/// Row 8: a material file is read with a size cap: `/dev/zero` is refused
+/// at once (exit 2) naming the file and the limit.
+#[test]
+fn row8_material_files_are_read_with_a_size_cap() {
+    let d = dir("size-cap");
+    let t0 = std::time::Instant::now();
+    let o = Command::new(BIN)
+        .args([
+            "--material",
+            "/dev/zero",
+            "--input",
+            "in.mcap",
+            "--out",
+            "x.mcap",
+        ])
+        .current_dir(&d)
+        .output()
+        .unwrap();
+    fails(&o, 2, &["/dev/zero", "1.0 MiB limit of a material file"]);
+    assert!(t0.elapsed() < Duration::from_secs(5));
+    assert!(!d.join("x.mcap").exists());
+}
+
+/// Row 9: a header whose lattice cannot be replayed in the memory the
+/// process may use (a forged 1000³ lattice) is refused before anything is
+/// allocated, with the need and the limit: the run ends with that status
+/// in a complete output, never an allocation abort.
+#[test]
+fn row9_a_header_too_large_for_memory_is_refused_with_the_figures() {
+    let d = dir("memory");
+    let mut sink = McapSink::create_file(&d.join("forged.mcap")).unwrap();
+    let mut h = header([5, 5, 10], 1e-8);
+    h.lattice = [1000, 1000, 1000];
+    h.particle_count = 1_000_000_000;
+    h.bond_count = 2_997_000_000;
+    sink.write(&Message::Header(h)).unwrap();
+    sink.finish().unwrap();
+    let o = sh(
+        "ulimit -v 4000000; exec \"$0\" --input forged.mcap --material \"$1\" --out out.mcap",
+        &d,
+    );
+    let needles = [
+        "header: replaying a 1000×1000×1000 lattice with the dynamic engine",
+        "476.8 GiB",
+        "ulimit -v",
+    ];
+    fails(&o, 1, &needles);
+    let (msgs, err) = read_back(&d.join("out.mcap"));
+    assert!(err.is_none(), "{err:?}");
+    match msgs.last() {
+        Some(Message::Summary(s)) => assert!(s.status.contains(needles[0]), "{}", s.status),
+        other => panic!("the output does not end with a summary: {other:?}"),
+    }
+}
+
+/// Row 14: `--threads` is capped at 8 per available core; more (or 0) is
+/// refused at once (exit 2) naming the value and the allowed range.
+#[test]
+fn row14_threads_are_capped_at_a_multiple_of_the_cores() {
+    let d = dir("threads");
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let max = (8 * cores).to_string();
+    for n in ["100000", "0", &(8 * cores + 1).to_string()] {
+        let t0 = std::time::Instant::now();
+        let o = Command::new(BIN)
+            .args([
+                "--material",
+                &material(),
+                "--input",
+                "in.mcap",
+                "--out",
+                "x.mcap",
+            ])
+            .args(["--threads", n])
+            .current_dir(&d)
+            .output()
+            .unwrap();
+        fails(&o, 2, &[&format!("--threads {n}"), &format!("1 to {max}")]);
+        assert!(t0.elapsed() < Duration::from_secs(5));
+        assert!(!d.join("x.mcap").exists());
+    }
+    let o = Command::new(BIN)
+        .args([
+            "--material",
+            &material(),
+            "--input",
+            "in.mcap",
+            "--out",
+            "x.mcap",
+        ])
+        .args(["--threads", &max, "--quiet"])
+        .current_dir(&d)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
 }

@@ -5,7 +5,7 @@
 //! Exit status: 0 done; 2 bad input (scene, `--set`, radii file, an output
 //! that is an input or cannot be created), refused before any output is
 //! touched; 1 a failure during the run (a write error, the physics);
-//! 130/143 interrupted.
+//! 130/143 interrupted (also while an output FIFO waits for its reader).
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -38,6 +38,12 @@ struct Cli {
     /// Shorthand for `--set network.seed=N`.
     #[arg(long, value_name = "N")]
     seed: Option<u64>,
+    /// How an output file is cut into chunks, the part a killed run's file
+    /// keeps: `frame` (one per frame, and per 1 MiB within a frame) or a
+    /// size such as `4MiB` (better compression of small frames; a kill
+    /// loses up to that much). A stream sends every message at once either way.
+    #[arg(long, value_name = "frame|SIZE", default_value = "frame", value_parser = protocol::transport::Chunking::parse)]
+    chunks: protocol::transport::Chunking,
     /// No progress bar and no summary.
     #[arg(long, short)]
     quiet: bool,
@@ -120,6 +126,7 @@ fn real_main(cli: &Cli) -> Result<ExitCode, (u8, Error)> {
         protocol::stdio::print(&scene.to_toml()).map_err(|e| failed(e.into()))?;
         return Ok(ExitCode::SUCCESS);
     }
+    scene.check_memory().map_err(bad_input)?;
     let out = cli.out.as_deref().unwrap_or("-");
     let mut inputs: Vec<End> = cli.scene.iter().map(|p| End::Path(p)).collect();
     inputs.extend(
@@ -132,7 +139,14 @@ fn real_main(cli: &Cli) -> Result<ExitCode, (u8, Error)> {
     protocol::output::refuse_inputs_as_outputs(&inputs, &[End::output(out)])
         .map_err(|e| bad_input(e.into()))?;
     protocol::interrupt::install().map_err(|e| failed(e.into()))?;
-    let mut sink = protocol::transport::open_sink(out).map_err(|e| bad_input(e.into()))?;
+    let mut sink = protocol::transport::open_sink_with(out, cli.chunks).map_err(|e| {
+        // A signal while a FIFO waits for its reader is an interruption.
+        if protocol::interrupt::requested() {
+            (interrupted_code(), e.into())
+        } else {
+            bad_input(e.into())
+        }
+    })?;
     let bar = (!cli.quiet && std::io::stderr().is_terminal()).then(|| {
         let bar = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr());
         bar.set_style(
@@ -191,11 +205,13 @@ fn real_main(cli: &Cli) -> Result<ExitCode, (u8, Error)> {
         .map_err(|e| failed(e.into()))?;
     }
     if end.status == "interrupted" {
-        return Ok(ExitCode::from(
-            u8::try_from(protocol::interrupt::exit_code()).unwrap_or(1),
-        ));
+        return Ok(ExitCode::from(interrupted_code()));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn interrupted_code() -> u8 {
+    u8::try_from(protocol::interrupt::exit_code()).unwrap_or(EXIT_FAILED)
 }
 
 /// The command line, or the exit after help, version or a usage error

@@ -417,14 +417,27 @@ pub fn draw_radii(count: usize, seed: u64, mean: f64, std: f64, k: f64) -> Vec<f
         .collect()
 }
 
+/// Bytes a radii file may hold per throat (a radius with a comment), on
+/// top of [`protocol::input::MAX_SETTINGS_FILE_BYTES`] for a header.
+pub const RADII_FILE_BYTES_PER_THROAT: u64 = 64;
+
 /// Reads one radius \[m\] per line in throat order. Blank lines and `#`
 /// comments are skipped; anything else that is not a number in (0, R] is an
-/// error naming the line.
+/// error naming the line. A file larger than
+/// [`RADII_FILE_BYTES_PER_THROAT`] per expected throat (plus 1 MiB) is
+/// refused unread.
 pub fn read_radii(path: &str, expected: usize, r_max: f64) -> Result<Vec<f64>, Error> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.to_string(),
-        source,
-    })?;
+    let limit = (expected as u64)
+        .saturating_mul(RADII_FILE_BYTES_PER_THROAT)
+        .saturating_add(protocol::input::MAX_SETTINGS_FILE_BYTES);
+    let what = format!("radii file for {expected} throats");
+    let text =
+        protocol::input::read_text(std::path::Path::new(path), limit, &what).map_err(|source| {
+            Error::Io {
+                path: path.to_string(),
+                source,
+            }
+        })?;
     let mut radii = Vec::with_capacity(expected);
     for (i, line) in text.lines().enumerate() {
         let s = line.split('#').next().unwrap_or("").trim();

@@ -235,6 +235,8 @@ impl Recorder<'_> {
         }
         self.policy.emitted(saturation);
         self.frames += 1;
+        // The frame is complete: a run killed from here on keeps it.
+        sink.checkpoint()?;
         Ok(())
     }
 

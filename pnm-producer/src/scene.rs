@@ -302,7 +302,32 @@ impl Default for Output {
 /// Universal gas constant [J/(mol·K)].
 pub const GAS_CONSTANT_J_MOL_K: f64 = 8.314_462_618;
 
+/// Memory a drying run needs per particle, at least: 1.1 KiB was the
+/// peak resident size per particle of a 30×30×60 run in its first seconds
+/// (a 20×20×40 run ends at 9 KiB per particle), so a lattice refused for
+/// this figure could never have run.
+pub const MIN_BYTES_PER_PARTICLE: u64 = 1024;
+
 impl Scene {
+    /// Refuses a lattice whose run could not fit in the memory this process
+    /// may use ([`protocol::input::memory_limit`]), naming the need and the
+    /// limit, before anything is allocated.
+    pub fn check_memory(&self) -> Result<(), Error> {
+        let particles: u64 = self
+            .lattice
+            .particles
+            .iter()
+            .map(|&p| u64::from(p))
+            .product();
+        let need = particles.saturating_mul(MIN_BYTES_PER_PARTICLE);
+        let what = format!("a drying run of {particles} particles");
+        protocol::input::check_memory(need, &what).map_err(|reason| Error::InvalidValue {
+            key: "lattice.particles".into(),
+            value: format!("{:?}", self.lattice.particles),
+            allowed: format!("a lattice that fits in memory: {reason}"),
+        })
+    }
+
     /// Throat length = lattice spacing L = 2R \[m\].
     pub fn pore_length_m(&self) -> f64 {
         2.0 * self.lattice.particle_radius_m
@@ -342,7 +367,12 @@ impl Scene {
     pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<Self, Error> {
         let (text, origin) = match path {
             Some(p) => (
-                std::fs::read_to_string(p).map_err(|source| Error::Io {
+                protocol::input::read_text(
+                    p,
+                    protocol::input::MAX_SETTINGS_FILE_BYTES,
+                    "scene file",
+                )
+                .map_err(|source| Error::Io {
                     path: p.display().to_string(),
                     source,
                 })?,
@@ -387,6 +417,7 @@ impl Scene {
                 *file = dir.join(fp).display().to_string();
             }
         }
+        check_array_lengths(&table, &scene)?;
         scene.validate()?;
         scene.check_files()?;
         Ok(scene)
@@ -610,16 +641,66 @@ impl Scene {
     }
 }
 
+/// Range of every positive physical quantity of a scene [SI]: far wider
+/// than any drying (the defaults lie within 10⁻⁸..10⁵), narrow enough that
+/// the products and quotients of a few of them stay finite and non-zero in
+/// a double (`lattice.particle_radius_m = 1e300` gave NaN rates,
+/// `forces.scale_n = 1e308` infinite forces).
+const MAGNITUDE: std::ops::RangeInclusive<f64> = 1e-30..=1e30;
+
 fn positive(key: &str, v: f64) -> Result<(), Error> {
-    if v > 0.0 && v.is_finite() {
+    if MAGNITUDE.contains(&v) {
         Ok(())
     } else {
+        // 1e300 printed in full is 301 digits.
+        let value = if v.is_finite() && v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
+            format!("{v:e}")
+        } else {
+            v.to_string()
+        };
         Err(Error::InvalidValue {
             key: key.to_string(),
-            value: v.to_string(),
-            allowed: "a finite value > 0".into(),
+            value,
+            allowed: format!(
+                "a finite value > 0, within {:e}..={:e}",
+                MAGNITUDE.start(),
+                MAGNITUDE.end()
+            ),
         })
     }
+}
+
+/// Refuses an array in the scene's TOML (`table`) whose length differs
+/// from what the scene took from it (`lattice.particles = [5, 5, 10, 7]`
+/// would otherwise lose its fourth element silently).
+fn check_array_lengths(table: &toml::Table, scene: &Scene) -> Result<(), Error> {
+    let taken = toml::Table::try_from(scene).map_err(|e| Error::Scene {
+        origin: "<effective scene>".into(),
+        message: e.to_string(),
+    })?;
+    check_arrays_in(table, &taken, "")
+}
+
+fn check_arrays_in(given: &toml::Table, taken: &toml::Table, prefix: &str) -> Result<(), Error> {
+    for (k, v) in given {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match (v, taken.get(k)) {
+            (toml::Value::Table(g), Some(toml::Value::Table(t))) => check_arrays_in(g, t, &key)?,
+            (toml::Value::Array(g), Some(toml::Value::Array(t))) if g.len() != t.len() => {
+                return Err(Error::InvalidValue {
+                    key,
+                    value: v.to_string(),
+                    allowed: format!("an array of exactly {} elements", t.len()),
+                });
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 fn flatten_keys(table: &toml::Table, prefix: &str, out: &mut Vec<String>) {

@@ -230,3 +230,182 @@ fn an_interrupted_run_moves_its_finished_recording_into_place() {
     }
     assert!(partials(&d).is_empty(), "{:?}", partials(&d));
 }
+
+/// Row 5: a run killed with SIGKILL (or by the OOM killer) leaves its
+/// recording under the temporary name, readable up to the last frame it
+/// finished: every frame readable before the kill still is, in order, and
+/// the reader's error says the file is a killed run's, cut after them.
+#[test]
+fn row5_a_killed_run_leaves_every_finished_frame_readable() {
+    let d = dir("killed");
+    let mut child = Command::new(BIN)
+        .args(["--quiet", "--set", "lattice.particles=[20,20,40]"])
+        .args(["--out", "run.mcap"])
+        .current_dir(&d)
+        .stdin(Stdio::null())
+        .spawn()
+        .unwrap();
+    let partial = d.join(format!(".run.mcap.partial-{}", child.id()));
+    let forces = |m: &[Message]| m.iter().filter(|m| matches!(m, Message::Forces(_))).count();
+    wait_for_messages(&partial, 3, forces, Duration::from_secs(30), "frames");
+    kill("-KILL", child.id());
+    child.wait().unwrap();
+    assert!(
+        !d.join("run.mcap").exists(),
+        "never finished, never renamed"
+    );
+    let (msgs, err) = read_back(&partial);
+    assert!(matches!(msgs[0], Message::Header(_)));
+    let seqs: Vec<u64> = msgs
+        .iter()
+        .filter_map(|m| match m {
+            Message::Forces(f) => Some(f.seq),
+            _ => None,
+        })
+        .collect();
+    assert!(seqs.len() >= 3, "{seqs:?}");
+    assert_eq!(seqs, (0..seqs.len() as u64).collect::<Vec<_>>());
+    let err = err.expect("a killed run's file has no end").to_string();
+    assert!(
+        err.contains(&format!("truncated after message {}", msgs.len())) && err.contains("killed"),
+        "{err}"
+    );
+}
+
+/// Row 5: `--chunks` takes `frame` or a size; anything else is a usage
+/// error (exit 2) naming the value, before anything is written.
+#[test]
+fn row5_chunking_is_a_setting() {
+    let d = dir("chunks");
+    let o = run(&["--chunks", "lots", "--out", "x.mcap", "--quiet"], &d);
+    fails(&o, 2, &["lots", "frame"]);
+    assert!(!d.join("x.mcap").exists());
+    for chunks in ["frame", "64KiB"] {
+        let out = format!("{chunks}.mcap");
+        let o = run(&["--chunks", chunks, "--out", &out, "--quiet"], &d);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let (msgs, err) = read_back(&d.join(&out));
+        assert!(err.is_none(), "{err:?}");
+        assert!(matches!(msgs.last(), Some(Message::DryingEnd(_))));
+    }
+}
+
+/// Row 2: two SIGTERMs at once (what `timeout` sends: to the child and to
+/// its process group) still end the run cleanly: exit 143, the finished
+/// recording (status "interrupted") in place, no temporary left.
+#[test]
+fn row2_two_signals_at_once_finish_the_recording() {
+    let d = dir("two-signals");
+    let mut child = Command::new(BIN)
+        .args(["--quiet", "--set", "lattice.particles=[20,20,40]"])
+        .args(["--out", "run.mcap"])
+        .current_dir(&d)
+        .stdin(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let partial = d.join(format!(".run.mcap.partial-{}", child.id()));
+    let forces = |m: &[Message]| m.iter().filter(|m| matches!(m, Message::Forces(_))).count();
+    wait_for_messages(&partial, 1, forces, Duration::from_secs(30), "frames");
+    kill("-TERM", child.id());
+    kill("-TERM", child.id());
+    assert_eq!(child.wait().unwrap().code(), Some(143));
+    let (msgs, err) = read_back(&d.join("run.mcap"));
+    assert!(err.is_none(), "{err:?}");
+    match msgs.last() {
+        Some(Message::DryingEnd(end)) => assert_eq!(end.status, "interrupted"),
+        other => panic!("the recording does not end with DryingEnd: {other:?}"),
+    }
+    assert!(partials(&d).is_empty(), "{:?}", partials(&d));
+}
+
+/// Row 10: `--out` a FIFO that no reader opens waits, but SIGTERM ends
+/// the wait: exit 143 at once, naming the FIFO.
+#[test]
+fn row10_an_output_fifo_without_reader_is_interruptible() {
+    let d = dir("fifo");
+    assert!(
+        Command::new("mkfifo")
+            .arg(d.join("out.fifo"))
+            .status()
+            .unwrap()
+            .success()
+    );
+    let child = Command::new(BIN)
+        .args(["--quiet", "--out", "out.fifo"])
+        .current_dir(&d)
+        .stdin(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let t0 = Instant::now();
+    kill("-TERM", child.id());
+    let o = child.wait_with_output().unwrap();
+    assert!(t0.elapsed() < Duration::from_secs(5));
+    fails(
+        &o,
+        143,
+        &["out.fifo", "interrupted", "waiting for a reader"],
+    );
+}
+
+/// Row 8: a scene or radii file is read with a size cap: `/dev/zero` or
+/// a file far larger than any scene is refused at once (exit 2) naming
+/// the file and the limit, with no output written.
+#[test]
+fn row8_scene_and_radii_files_are_read_with_a_size_cap() {
+    let d = dir("size-cap");
+    std::fs::write(d.join("huge.toml"), "# padding\n".repeat(200_000)).unwrap();
+    for (args, file, limit) in [
+        (
+            vec!["--scene", "/dev/zero"],
+            "/dev/zero",
+            "1.0 MiB limit of a scene file",
+        ),
+        (
+            vec!["--scene", "huge.toml"],
+            "huge.toml",
+            "1.0 MiB limit of a scene file",
+        ),
+        (
+            vec!["--set", "network.radii_file=/dev/zero"],
+            "/dev/zero",
+            "limit of a radii file for 360 throats",
+        ),
+    ] {
+        let t0 = Instant::now();
+        let mut all = args.clone();
+        all.extend(["--out", "x.mcap", "--quiet"]);
+        fails(&run(&all, &d), 2, &[file, limit]);
+        assert!(t0.elapsed() < Duration::from_secs(5), "{args:?}");
+        assert!(!d.join("x.mcap").exists());
+    }
+    assert!(partials(&d).is_empty(), "{:?}", partials(&d));
+}
+
+/// Row 9: a lattice whose run cannot fit in the memory the process may
+/// use (here `ulimit -v` 4 GB; the scene's own cap is 5·10⁷ particles) is
+/// refused before anything is allocated, naming the key, the need and the
+/// limit: exit 2, never an allocation abort.
+#[test]
+fn row9_a_lattice_too_large_for_memory_is_refused_with_the_figures() {
+    let d = dir("memory");
+    let o = sh(
+        "ulimit -v 4000000; exec \"$0\" --set 'lattice.particles=[368,368,368]' --out x.mcap",
+        &d,
+    );
+    fails(
+        &o,
+        2,
+        &[
+            "lattice.particles",
+            "[368, 368, 368]",
+            "47.5 GiB",
+            "ulimit -v",
+            "3.8 GiB",
+        ],
+    );
+    assert!(!d.join("x.mcap").exists());
+    assert!(partials(&d).is_empty(), "{:?}", partials(&d));
+}

@@ -12,6 +12,11 @@
 //! doubles for the rest. That matters for the zstd sizes; random mantissas
 //! everywhere would be the incompressible bound.
 //!
+//! The MCAP file is written twice: with the default chunking (a chunk per
+//! frame, as the binaries write; every message here is a frame) and with
+//! chunks closed by size only (1 MiB), the compression a killed run's file
+//! would trade for losing up to 1 MiB of frames.
+//!
 //! "MB/s" counts encoded message bodies (bincode bytes) per second of the
 //! whole round trip; for the in-process channel, which moves Rust values
 //! and encodes nothing, the same byte count is used so rows compare.
@@ -21,7 +26,7 @@
 use std::io::{BufReader, BufWriter, Cursor};
 use std::time::{Duration, Instant};
 
-use protocol::transport::{McapSink, McapSource, channel};
+use protocol::transport::{Chunking, McapSink, McapSource, channel};
 use protocol::*;
 
 struct Workload {
@@ -118,6 +123,8 @@ fn workloads(frames: usize, particles: u32) -> Vec<Workload> {
 fn write_frames(sink: &mut dyn MessageSink, w: &Workload) {
     for i in 0..w.frames {
         sink.write(&w.pool[i % w.pool.len()]).unwrap();
+        // Each message is a frame, as the binaries mark them.
+        sink.checkpoint().unwrap();
     }
     sink.finish().unwrap();
 }
@@ -135,10 +142,18 @@ fn read_frames(source: &mut dyn MessageSource, w: &Workload) {
 }
 
 /// (round-trip time, bytes of the recording if any)
-fn file(w: &Workload) -> (Duration, Option<u64>) {
+fn file_per_frame(w: &Workload) -> (Duration, Option<u64>) {
+    file(w, Chunking::PER_FRAME)
+}
+
+fn file_by_size(w: &Workload) -> (Duration, Option<u64>) {
+    file(w, Chunking::by_size(Chunking::DEFAULT_MAX_BYTES))
+}
+
+fn file(w: &Workload, chunking: Chunking) -> (Duration, Option<u64>) {
     let path = std::env::temp_dir().join(format!("protocol-bench-{}.mcap", std::process::id()));
     let t = Instant::now();
-    let mut sink = McapSink::create_file(&path).unwrap();
+    let mut sink = McapSink::create_file_with(&path, chunking).unwrap();
     write_frames(&mut sink, w);
     drop(sink);
     let mut source = McapSource::open_file(&path).unwrap();
@@ -210,14 +225,15 @@ fn main() {
     let particles = args.get(1).copied().unwrap_or(2_000) as u32;
     println!("round trip (write + read) of {frames} force frames, {particles} particles");
     println!(
-        "| workload    | transport                | MB/s   | frames/s | payload MB | recording MB |"
+        "| workload    | transport                     | MB/s   | frames/s | payload MB | recording MB |"
     );
     println!(
-        "|-------------|--------------------------|--------|----------|------------|--------------|"
+        "|-------------|-------------------------------|--------|----------|------------|--------------|"
     );
     type Run = fn(&Workload) -> (Duration, Option<u64>);
-    let transports: [(&str, Run); 4] = [
-        ("MCAP file (zstd, chunks)", file),
+    let transports: [(&str, Run); 5] = [
+        ("MCAP file, chunk per frame", file_per_frame),
+        ("MCAP file, 1 MiB chunks", file_by_size),
         ("MCAP stream, OS pipe", pipe),
         ("MCAP stream, captured", captured_stream),
         ("crossbeam channel (64)", in_process),
@@ -228,7 +244,7 @@ fn main() {
             let (time, size) = run(&w);
             let s = time.as_secs_f64();
             println!(
-                "| {:<11} | {:<24} | {:>6.0} | {:>8.0} | {:>10.1} | {:>12} |",
+                "| {:<11} | {:<29} | {:>6.0} | {:>8.0} | {:>10.1} | {:>12} |",
                 w.name,
                 name,
                 payload as f64 / 1e6 / s,

@@ -13,13 +13,16 @@
 //! codec) · [`topics`] · [`codec`] (bytes) · [`schema`] (the schema record of
 //! each topic, generated into `schemas/`) · [`transport`] (sink/source
 //! traits; [`transport::mcap`] file and stream, [`transport::channel`](mod@transport::channel)) ·
-//! [`lattice`] (particle and bond numbering) · [`interrupt`] (orderly stop on SIGINT/SIGTERM) · [`output`] (output
+//! [`lattice`] (particle and bond numbering) · [`interrupt`] (orderly stop on SIGINT/SIGTERM,
+//! interruptible FIFO opens) · [`input`] (size-capped input files, the
+//! memory limit) · [`output`] (output
 //! files renamed into place when complete; an output that is an input
 //! refused) · [`stdio`] (text on stdout/stderr, failures as errors) ·
 //! [`period`] · [`time`].
 
 pub mod codec;
 pub mod error;
+pub mod input;
 pub mod interrupt;
 pub mod lattice;
 pub mod message;
@@ -36,4 +39,4 @@ pub use error::ProtocolError;
 pub use message::{Codec, Message};
 pub use messages::*;
 pub use period::{DryingPeriod, FIRST_PERIOD_MIN_NORMALISED_RATE, PeriodTracker};
-pub use transport::{MessageSink, MessageSource, open_sink, open_source};
+pub use transport::{MessageSink, MessageSource, open_sink, open_sink_with, open_source};

@@ -56,11 +56,8 @@ impl PendingFile {
                 )));
             }
             Ok(m) if !m.is_file() => {
-                let file = OpenOptions::new()
-                    .write(true)
-                    .truncate(true)
-                    .open(target)
-                    .map_err(io_error)?;
+                // A FIFO waits here for its reader, interruptibly.
+                let file = crate::interrupt::open_waiting(target, true).map_err(io_error)?;
                 let pending = Self {
                     target: target.to_path_buf(),
                     temp: None,
@@ -185,6 +182,14 @@ pub fn partial_path(target: &Path) -> Option<PathBuf> {
     hidden.push(name);
     hidden.push(format!(".partial-{}", std::process::id()));
     Some(target.with_file_name(hidden))
+}
+
+/// True for a name [`PendingFile::create`] gives its temporary files
+/// (`.NAME.partial-<pid>`, possibly with a `.<n>` suffix).
+pub fn is_partial_path(path: &Path) -> bool {
+    path.file_name()
+        .and_then(|n| n.to_str())
+        .is_some_and(|n| n.starts_with('.') && n.contains(".partial-"))
 }
 
 fn with_suffix(path: &Path, n: u32) -> PathBuf {

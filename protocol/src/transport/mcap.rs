@@ -1,5 +1,7 @@
-//! MCAP transport: a file (chunked, zstd, summary and indexes, so readers
-//! can seek) or a stream on a non-seekable pipe (each message closed into
+//! MCAP transport: a file (zstd chunks closed at the end of every frame
+//! and every 1 MiB, see [`Chunking`], so that a killed writer's file reads
+//! back up to its last frame; summary and indexes, so readers can seek) or
+//! a stream on a non-seekable pipe (each message closed into
 //! its own uncompressed chunk and flushed, so the reader downstream sees it
 //! at once).
 //!
@@ -33,6 +35,88 @@ pub const VERSION_METADATA_KEY: &str = "protocol_version";
 /// force frame of a few thousand particles is one system call.
 const IO_BUFFER: usize = 1 << 20;
 
+/// How a file sink cuts its messages into chunks (compressed, indexed,
+/// CRC-checked units). A chunk is what survives a writer killed mid-run
+/// (`kill -9`, the OOM killer, a full disk): the file it leaves under its
+/// temporary name ([`crate::output::partial_path`]) reads back, with
+/// [`McapSource`] or any MCAP reader, up to its last closed chunk, then
+/// reports the recording truncated there.
+///
+/// Chunk boundaries depend only on the messages written, never on time, so
+/// the same run writes the same bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Chunking {
+    /// A chunk that holds more than this many bytes (uncompressed) is
+    /// closed before the next message.
+    pub max_bytes: u64,
+    /// Also close the chunk at every [`MessageSink::checkpoint`]: the
+    /// binaries mark the end of each frame, so a killed run loses at most
+    /// the frame it was writing (a static-engine frame can take minutes;
+    /// its records would otherwise wait in an open chunk).
+    pub at_checkpoints: bool,
+}
+
+impl Chunking {
+    /// The default size bound: 1 MiB, the mcap library's own default.
+    pub const DEFAULT_MAX_BYTES: u64 = WriteOptions::DEFAULT_CHUNK_SIZE;
+
+    /// The default: a chunk per frame, and per 1 MiB within a frame.
+    pub const PER_FRAME: Chunking = Chunking {
+        max_bytes: Self::DEFAULT_MAX_BYTES,
+        at_checkpoints: true,
+    };
+
+    /// Chunks closed by size only: better compression of small frames (one
+    /// zstd stream spans many of them), at the price of losing up to
+    /// `max_bytes` of messages, however many frames that is, to a kill.
+    pub fn by_size(max_bytes: u64) -> Self {
+        Chunking {
+            max_bytes,
+            at_checkpoints: false,
+        }
+    }
+
+    /// Parses a command-line value: `frame` ([`Self::PER_FRAME`]) or a size
+    /// ([`Self::by_size`]) in bytes, with an optional `KiB` or `MiB`
+    /// suffix (`256KiB`, `4MiB`).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let t = text.trim();
+        if t == "frame" {
+            return Ok(Self::PER_FRAME);
+        }
+        let (digits, unit) = if let Some(d) = t.strip_suffix("MiB") {
+            (d, 1u64 << 20)
+        } else if let Some(d) = t.strip_suffix("KiB") {
+            (d, 1 << 10)
+        } else {
+            (t, 1)
+        };
+        let bytes = digits
+            .trim()
+            .parse::<u64>()
+            .ok()
+            .and_then(|n| n.checked_mul(unit))
+            .filter(|&n| (1..=MAX_CHUNK_BYTES).contains(&n));
+        bytes.map(Self::by_size).ok_or_else(|| {
+            format!(
+                "chunking {text:?}: expected `frame` or a size from 1 byte to {} MiB \
+                 (e.g. 4MiB, 256KiB, 65536)",
+                MAX_CHUNK_BYTES >> 20
+            )
+        })
+    }
+}
+
+impl Default for Chunking {
+    fn default() -> Self {
+        Self::PER_FRAME
+    }
+}
+
+/// Largest size bound [`Chunking::parse`] accepts: a reader holds a whole
+/// decompressed chunk in memory and refuses one above [`MAX_RECORD_BYTES`].
+pub const MAX_CHUNK_BYTES: u64 = 256 << 20;
+
 /// Largest record (or decompressed chunk) the reader accepts. Without a
 /// limit a damaged length field makes the mcap reader panic or try to
 /// allocate exabytes; 1 GiB is ~40 times a contact-force snapshot of a
@@ -54,11 +138,12 @@ type Writer = mcap::Writer<Box<dyn WriteSeek>>;
 /// so the file is a complete MCAP of everything written; one that has
 /// written nothing (a run that failed at set-up) is discarded. After a
 /// failed write the target is left untouched and the temporary file is
-/// kept (the error names it). Only a killed process (SIGKILL, power loss)
-/// leaves an unfinished recording, under the temporary name
-/// ([`crate::output::partial_path`]): a file then reads back as truncated
-/// after its last complete chunk (up to one chunk of messages lost), a
-/// stream after its last complete message.
+/// kept (the error names it). Only a killed process (SIGKILL, the OOM
+/// killer, power loss) leaves an unfinished recording, under the temporary
+/// name ([`crate::output::partial_path`]): a file then reads back as
+/// truncated after its last closed chunk ([`Chunking`]: by default at most
+/// the frame being written is lost), a stream after its last complete
+/// message.
 pub struct McapSink {
     name: String,
     writer: Option<Writer>,
@@ -67,6 +152,9 @@ pub struct McapSink {
     state: SinkState,
     /// Close a chunk and flush after every message (streams).
     flush_each: bool,
+    chunking: Chunking,
+    /// A message has been written since the last chunk was closed.
+    chunk_open: bool,
     channels: HashMap<&'static str, u16>,
     written: u64,
 }
@@ -81,27 +169,34 @@ enum SinkState {
 }
 
 impl McapSink {
-    /// A seekable MCAP file: chunked (1 MiB), zstd, summary with chunk and
-    /// message indexes.
+    /// A seekable MCAP file: zstd chunks ([`Chunking::PER_FRAME`]), summary
+    /// with chunk and message indexes.
     pub fn create_file(path: &Path) -> Result<Self, ProtocolError> {
-        Self::create_file_with_chunk_size(path, WriteOptions::DEFAULT_CHUNK_SIZE)
+        Self::create_file_with(path, Chunking::default())
     }
 
-    /// [`Self::create_file`] with another target chunk size [bytes,
-    /// uncompressed]. Smaller chunks lose less to a killed writer and let a
-    /// reader seek more finely, at some cost in compression.
+    /// [`Self::create_file`] with chunks closed by size only
+    /// ([`Chunking::by_size`], bytes uncompressed).
     pub fn create_file_with_chunk_size(
         path: &Path,
         chunk_size: u64,
     ) -> Result<Self, ProtocolError> {
+        Self::create_file_with(path, Chunking::by_size(chunk_size))
+    }
+
+    /// [`Self::create_file`] with another [`Chunking`]. Smaller chunks lose
+    /// less to a killed writer and let a reader seek more finely, at some
+    /// cost in compression (`benches/transport.rs` measures it).
+    pub fn create_file_with(path: &Path, chunking: Chunking) -> Result<Self, ProtocolError> {
         let name = path.display().to_string();
         let (pending, file) = PendingFile::create(path)?;
         let out: Box<dyn WriteSeek> = Box::new(BufWriter::with_capacity(IO_BUFFER, file));
         let writer = write_options(Some(mcap::Compression::Zstd))
-            .chunk_size(Some(chunk_size))
+            .chunk_size(Some(chunking.max_bytes))
             .create(out)
             .map_err(|e| write_error(&name, e))?;
         let mut sink = Self::new(name, writer, false);
+        sink.chunking = chunking;
         sink.pending = Some(pending);
         Ok(sink)
     }
@@ -141,6 +236,8 @@ impl McapSink {
             pending: None,
             state: SinkState::Open,
             flush_each,
+            chunking: Chunking::PER_FRAME,
+            chunk_open: false,
             channels: HashMap::new(),
             written: 0,
         }
@@ -220,6 +317,22 @@ impl McapSink {
             return Err(self.failed(write_error(&name, e)));
         }
         self.written += 1;
+        self.chunk_open = !flush_each;
+        Ok(())
+    }
+
+    /// Closes the open chunk and hands the file everything written: from
+    /// here on a killed process cannot lose it.
+    fn close_chunk(&mut self) -> Result<(), ProtocolError> {
+        if !self.chunk_open {
+            return Ok(());
+        }
+        let name = self.name.clone();
+        let writer = self.open_writer()?;
+        if let Err(e) = writer.flush() {
+            return Err(self.failed(write_error(&name, e)));
+        }
+        self.chunk_open = false;
         Ok(())
     }
 
@@ -249,6 +362,14 @@ impl McapSink {
 impl MessageSink for McapSink {
     fn write(&mut self, msg: &Message) -> Result<(), ProtocolError> {
         self.write_inner(msg)
+    }
+
+    fn checkpoint(&mut self) -> Result<(), ProtocolError> {
+        if self.chunking.at_checkpoints {
+            self.close_chunk()
+        } else {
+            Ok(())
+        }
     }
 
     fn finish(&mut self) -> Result<(), ProtocolError> {
@@ -387,7 +508,7 @@ impl McapSource {
             path: name.clone(),
             source,
         };
-        let file = File::open(path).map_err(io_error)?;
+        let file = crate::interrupt::open_waiting(path, false).map_err(io_error)?;
         // Opening a directory succeeds; only the first read would fail.
         if file.metadata().map_err(io_error)?.is_dir() {
             return Err(io_error(io::Error::new(
@@ -558,10 +679,21 @@ fn read_options() -> LinearReaderOptions {
 }
 
 fn read_error(name: &str, seen: u64, e: McapError) -> ProtocolError {
+    // A recording that stops short is what a writer killed mid-run leaves
+    // (kill -9, the OOM killer): its temporary file reads back up to the
+    // last chunk it closed, by default the last complete frame.
+    let cut_short = if crate::output::is_partial_path(Path::new(name)) {
+        format!(
+            " (the temporary file of a run that was killed before it finished: \
+             its {seen} messages before the cut are intact)"
+        )
+    } else {
+        String::new()
+    };
     let truncated = |reason: String| ProtocolError::Truncated {
         path: name.into(),
         after: seen,
-        reason,
+        reason: format!("{reason}{cut_short}"),
     };
     match e {
         McapError::UnexpectedEof => {

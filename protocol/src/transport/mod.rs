@@ -12,7 +12,7 @@ use std::path::Path;
 use crate::{Message, ProtocolError};
 
 pub use self::channel::{ChannelSink, ChannelSource, channel};
-pub use self::mcap::{McapSink, McapSource};
+pub use self::mcap::{Chunking, McapSink, McapSource};
 pub use self::memory::{MemorySink, NullSink};
 
 /// A sink for a command-line target: `-` = MCAP stream on stdout, anything
@@ -22,6 +22,15 @@ pub use self::memory::{MemorySink, NullSink};
 /// name a file) or was closed at start-up (the recording would go nowhere,
 /// see [`crate::stdio::stdout_closed`]).
 pub fn open_sink(target: &str) -> Result<Box<dyn MessageSink>, ProtocolError> {
+    open_sink_with(target, Chunking::default())
+}
+
+/// [`open_sink`] with the chunking of a file target (a stream closes a
+/// chunk after every message whatever `chunking` says).
+pub fn open_sink_with(
+    target: &str,
+    chunking: Chunking,
+) -> Result<Box<dyn MessageSink>, ProtocolError> {
     Ok(if target == "-" {
         refuse_terminal(std::io::stdout().is_terminal(), self::mcap::STDOUT)?;
         if crate::stdio::stdout_closed() {
@@ -36,7 +45,7 @@ pub fn open_sink(target: &str) -> Result<Box<dyn MessageSink>, ProtocolError> {
         }
         Box::new(McapSink::stdout()?)
     } else {
-        Box::new(McapSink::create_file(Path::new(target))?)
+        Box::new(McapSink::create_file_with(Path::new(target), chunking)?)
     })
 }
 
@@ -56,6 +65,14 @@ pub fn open_source(target: &str) -> Result<Box<dyn MessageSource>, ProtocolError
 /// a sink dropped without `finish` still leaves everything written readable.
 pub trait MessageSink: Send {
     fn write(&mut self, msg: &Message) -> Result<(), ProtocolError>;
+    /// Marks a point worth surviving a crash at (the binaries call it at
+    /// the end of every frame): an MCAP file closes its chunk here
+    /// ([`Chunking::at_checkpoints`]), so that after a `kill -9` every
+    /// message written before the last checkpoint reads back. Sinks with
+    /// nothing to secure do nothing.
+    fn checkpoint(&mut self) -> Result<(), ProtocolError> {
+        Ok(())
+    }
     fn finish(&mut self) -> Result<(), ProtocolError>;
 }
 
@@ -80,6 +97,9 @@ fn refuse_terminal(is_terminal: bool, name: &str) -> Result<(), ProtocolError> {
 impl<S: MessageSink + ?Sized> MessageSink for Box<S> {
     fn write(&mut self, msg: &Message) -> Result<(), ProtocolError> {
         (**self).write(msg)
+    }
+    fn checkpoint(&mut self) -> Result<(), ProtocolError> {
+        (**self).checkpoint()
     }
     fn finish(&mut self) -> Result<(), ProtocolError> {
         (**self).finish()

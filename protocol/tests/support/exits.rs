@@ -58,3 +58,48 @@ pub fn partials(d: &Path) -> Vec<String> {
         .filter(|n| n.contains(".partial-"))
         .collect()
 }
+
+/// Sends `signal` (`"-KILL"`, `"-TERM"`, …) to `pid` with kill(1).
+pub fn kill(signal: &str, pid: u32) {
+    let status = Command::new("kill")
+        .args([signal, &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success(), "kill {signal} {pid}");
+}
+
+/// Every message that reads back from `path` and the error that ended
+/// the reading, if any (a missing file reads as nothing).
+pub fn read_back(path: &Path) -> (Vec<protocol::Message>, Option<protocol::ProtocolError>) {
+    use protocol::MessageSource;
+    let Ok(mut source) = protocol::transport::McapSource::open_file(path) else {
+        return (Vec::new(), None);
+    };
+    let mut msgs = Vec::new();
+    while let Some(m) = source.next_message() {
+        match m {
+            Ok(m) => msgs.push(m),
+            Err(e) => return (msgs, Some(e)),
+        }
+    }
+    (msgs, None)
+}
+
+/// Waits (up to `limit`) until `count` of the messages readable from
+/// `path` reach `n`; panics naming `what` after that.
+pub fn wait_for_messages(
+    path: &Path,
+    n: usize,
+    count: impl Fn(&[protocol::Message]) -> usize,
+    limit: std::time::Duration,
+    what: &str,
+) {
+    let t0 = std::time::Instant::now();
+    while count(&read_back(path).0) < n {
+        assert!(
+            t0.elapsed() < limit,
+            "fewer than {n} {what} after {limit:?}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
