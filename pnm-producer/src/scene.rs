@@ -641,7 +641,7 @@ impl Scene {
     }
 }
 
-/// Range of every positive physical quantity of a scene [SI]: far wider
+/// Range of every positive physical quantity of a scene \[SI\]: far wider
 /// than any drying (the defaults lie within 10⁻⁸..10⁵), narrow enough that
 /// the products and quotients of a few of them stay finite and non-zero in
 /// a double (`lattice.particle_radius_m = 1e300` gave NaN rates,
