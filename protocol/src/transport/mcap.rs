@@ -543,11 +543,6 @@ impl McapSource {
         )
     }
 
-    /// Complete messages read so far (including skipped unknown topics).
-    pub fn messages_read(&self) -> u64 {
-        self.seen
-    }
-
     fn next_inner(&mut self) -> Option<Result<Message, ProtocolError>> {
         loop {
             let raw = match self.reader.next()? {
