@@ -45,13 +45,27 @@ fn layout() -> Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{LAYOUT} is not JSON: {e}"))
 }
 
-/// The file a user opens in Foxglove, made once for every test here.
-fn recording() -> &'static Recorded {
-    static REC: OnceLock<Recorded> = OnceLock::new();
-    REC.get_or_init(|| read_topics(&record(&scratch_dir("foxglove-layout"))))
+/// The main job's files and the consumer's terminal output, made once for
+/// every test here.
+struct Made {
+    /// The consumer's output.
+    run: PathBuf,
+    /// What `pnm-inspect scene` made of it: the file a user opens in Foxglove.
+    scene: PathBuf,
+    consumer_stderr: String,
 }
 
-fn record(dir: &Path) -> PathBuf {
+fn made() -> &'static Made {
+    static MADE: OnceLock<Made> = OnceLock::new();
+    MADE.get_or_init(|| record(&scratch_dir("foxglove-layout")))
+}
+
+fn recording() -> &'static Recorded {
+    static REC: OnceLock<Recorded> = OnceLock::new();
+    REC.get_or_init(|| read_topics(&made().scene))
+}
+
+fn record(dir: &Path) -> Made {
     let run = dir.join("run.mcap");
     let mut producer = Command::new(binary("pnm-producer"))
         .args(SCENE)
@@ -60,16 +74,17 @@ fn record(dir: &Path) -> PathBuf {
         .spawn()
         .unwrap();
     let material = workspace_root().join("materials/stiff-alumina.toml");
-    let st = Command::new(binary("dem-consumer"))
+    let o = Command::new(binary("dem-consumer"))
         .args(["--input", "-", "--material"])
         .arg(&material)
-        .args(["--quiet", "--threads", "1", "--out"])
+        .args(["--threads", "1", "--out"])
         .arg(&run)
         .stdin(producer.stdout.take().unwrap())
-        .status()
+        .output()
         .unwrap();
-    assert!(st.success(), "consumer: {st}");
     assert!(producer.wait().unwrap().success());
+    let consumer_stderr = String::from_utf8(o.stderr).unwrap();
+    assert!(o.status.success(), "consumer: {consumer_stderr}");
     let scene = dir.join("run-scene.mcap");
     let st = Command::new(binary("pnm-inspect"))
         .arg("scene")
@@ -79,7 +94,11 @@ fn record(dir: &Path) -> PathBuf {
         .status()
         .unwrap();
     assert!(st.success(), "pnm-inspect scene: {st}");
-    scene
+    Made {
+        run,
+        scene,
+        consumer_stderr,
+    }
 }
 
 fn read_topics(path: &Path) -> Recorded {
@@ -384,27 +403,10 @@ fn a_renamed_topic_or_field_is_caught() {
 /// and the layout those lines name is the one checked above.
 #[test]
 fn the_consumer_ends_by_naming_the_output_and_how_to_look_at_it() {
-    let dir = scratch_dir("look-at-it");
-    let run = dir.join("run.mcap");
-    let mut producer = Command::new(binary("pnm-producer"))
-        .args(SCENE)
-        .args(["--out", "-"])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let o = Command::new(binary("dem-consumer"))
-        .args(["--input", "-", "--material"])
-        .arg(workspace_root().join("materials/stiff-alumina.toml"))
-        .args(["--threads", "1", "--out"])
-        .arg(&run)
-        .stdin(producer.stdout.take().unwrap())
-        .output()
-        .unwrap();
-    assert!(producer.wait().unwrap().success());
-    let err = String::from_utf8(o.stderr).unwrap();
-    assert!(o.status.success(), "{err}");
+    let m = made();
+    let err = &m.consumer_stderr;
     let last: Vec<&str> = err.lines().rev().take(3).collect();
-    let run = run.display().to_string();
+    let run = m.run.display().to_string();
     assert!(last[2].ends_with(&format!("→ {run}")), "{err}");
     assert!(last[1].starts_with("figures:  "), "{err}");
     assert!(last[1].contains(&format!(" plot {run} --out ")), "{err}");
