@@ -214,6 +214,13 @@ fn closed_or_full_stdout_and_stderr_are_errors_not_panics() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
 }
 
+/// Frames the replay has finished in `m` (one crack-count record each).
+fn frames_done(m: &[Message]) -> usize {
+    m.iter()
+        .filter(|m| matches!(m, Message::CrackCounts(_)))
+        .count()
+}
+
 /// Row 5: a replay killed with SIGKILL (or by the OOM killer) leaves its
 /// output under the temporary name, readable up to the last frame it
 /// finished: the header, then every frame's records in order, then an
@@ -225,12 +232,7 @@ fn row5_a_killed_replay_leaves_every_finished_frame_readable() {
         .spawn()
         .unwrap();
     let partial = d.join(format!(".out.mcap.partial-{}", child.id()));
-    let counts = |m: &[Message]| {
-        m.iter()
-            .filter(|m| matches!(m, Message::CrackCounts(_)))
-            .count()
-    };
-    wait_for_messages(&partial, 3, counts, Duration::from_secs(30), "frames");
+    wait_for_messages(&partial, 3, frames_done, Duration::from_secs(30), "frames");
     kill("-KILL", child.id());
     child.wait().unwrap();
     assert!(
@@ -275,12 +277,7 @@ fn row2_two_signals_at_once_finish_the_output() {
         .spawn()
         .unwrap();
     let partial = d.join(format!(".out.mcap.partial-{}", child.id()));
-    let counts = |m: &[Message]| {
-        m.iter()
-            .filter(|m| matches!(m, Message::CrackCounts(_)))
-            .count()
-    };
-    wait_for_messages(&partial, 1, counts, Duration::from_secs(30), "frames");
+    wait_for_messages(&partial, 1, frames_done, Duration::from_secs(30), "frames");
     kill("-TERM", child.id());
     kill("-TERM", child.id());
     assert_eq!(child.wait().unwrap().code(), Some(143));

@@ -231,6 +231,11 @@ fn an_interrupted_run_moves_its_finished_recording_into_place() {
     assert!(partials(&d).is_empty(), "{:?}", partials(&d));
 }
 
+/// Force frames the producer has written in `m`.
+fn frames_written(m: &[Message]) -> usize {
+    m.iter().filter(|m| matches!(m, Message::Forces(_))).count()
+}
+
 /// Row 5: a run killed with SIGKILL (or by the OOM killer) leaves its
 /// recording under the temporary name, readable up to the last frame it
 /// finished: every frame readable before the kill still is, in order, and
@@ -246,8 +251,13 @@ fn row5_a_killed_run_leaves_every_finished_frame_readable() {
         .spawn()
         .unwrap();
     let partial = d.join(format!(".run.mcap.partial-{}", child.id()));
-    let forces = |m: &[Message]| m.iter().filter(|m| matches!(m, Message::Forces(_))).count();
-    wait_for_messages(&partial, 3, forces, Duration::from_secs(30), "frames");
+    wait_for_messages(
+        &partial,
+        3,
+        frames_written,
+        Duration::from_secs(30),
+        "frames",
+    );
     kill("-KILL", child.id());
     child.wait().unwrap();
     assert!(
@@ -305,8 +315,13 @@ fn row2_two_signals_at_once_finish_the_recording() {
         .spawn()
         .unwrap();
     let partial = d.join(format!(".run.mcap.partial-{}", child.id()));
-    let forces = |m: &[Message]| m.iter().filter(|m| matches!(m, Message::Forces(_))).count();
-    wait_for_messages(&partial, 1, forces, Duration::from_secs(30), "frames");
+    wait_for_messages(
+        &partial,
+        1,
+        frames_written,
+        Duration::from_secs(30),
+        "frames",
+    );
     kill("-TERM", child.id());
     kill("-TERM", child.id());
     assert_eq!(child.wait().unwrap().code(), Some(143));
