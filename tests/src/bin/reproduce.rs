@@ -375,6 +375,9 @@ fn fig11_12() {
 
 /// Mean ± std of crack counts over 10 seeds, 10×10×20, both regimes.
 fn table3() {
+    // Through the study machinery (studies/table3.toml), locally: the same
+    // tasks, names and table as `pnm-study run studies/table3.toml`, in this
+    // case's (emptied) directory so that every number is computed afresh.
     let dir = out_dir("table3");
     println!("\nTable 3: cracks over 10 seeds, 10×10×20 (paper: mean ± std)");
     let paper = [
@@ -384,36 +387,40 @@ fn table3() {
         ),
         ("immobile", [(1490.0, 20.0), (1350.0, 29.0), (2850.0, 39.0)]),
     ];
+    let study_file = tests::bins::workspace_root().join("studies/table3.toml");
+    let fail = |e: study::StudyError| -> ! { panic!("table3 study: {e}") };
+    let mut st = study::Study::load(&study_file).unwrap_or_else(|e| fail(e));
+    st.out_dir = dir.clone();
+    st.drying_set.extend(options().drying.iter().cloned());
+    st.mechanics_set.extend(options().mechanics.iter().cloned());
+    let binaries = study::Binaries::locate().unwrap_or_else(|e| fail(e));
+    let plan = study::Plan::new(&st, &binaries).unwrap_or_else(|e| fail(e));
+    eprintln!("  {}", plan.describe());
+    let report = study::local::run(&plan, &binaries, 2, false);
+    if let Err(e) = report.into_result(plan.tasks.len()) {
+        fail(e)
+    }
+    let (table, written) = study::gather::write(&plan).unwrap_or_else(|e| fail(e));
     let mut rows = Vec::new();
     let mut series = Vec::new();
     for (regime, _) in &paper {
-        let (mut normal, mut shear, mut total) = (Vec::new(), Vec::new(), Vec::new());
-        for seed in 1..=10u64 {
-            let rec = dir.join(format!("{regime}-seed{seed}.mcap"));
-            produce(
-                &scene_path("table3-monte-carlo"),
-                &drying(&[
-                    format!("liquid.regime=\"{regime}\""),
-                    format!("network.seed={seed}"),
-                ]),
-                &rec,
-            );
-            let out = dir.join(format!("{regime}-seed{seed}"));
-            let (_, s) = consume(
-                &rec,
-                &mechanics(&[
-                    "--material".into(),
-                    material_path("stiff-alumina").display().to_string(),
-                ]),
-                &out,
-            )
-            .remove(0);
-            normal.push(s.cracks_normal as f64);
-            shear.push(s.cracks_shear as f64);
-            total.push((s.cracks_normal + s.cracks_shear) as f64);
+        let row = table
+            .rows
+            .iter()
+            .find(|r| r.regime.as_str() == *regime)
+            .unwrap_or_else(|| panic!("table3 study has no {regime} row"));
+        let per_seed = |q: study::study_file::Quantity| -> Vec<f64> {
+            row.samples
+                .iter()
+                .map(|s| q.of(&s.summary) as f64)
+                .collect()
+        };
+        use study::study_file::Quantity as Q;
+        let (normal, shear, total) = (per_seed(Q::Normal), per_seed(Q::Shear), per_seed(Q::Total));
+        for s in &row.samples {
             eprintln!(
-                "  {regime} seed {seed}: {} normal, {} shear",
-                s.cracks_normal, s.cracks_shear
+                "  {regime} seed {}: {} normal, {} shear",
+                s.seed, s.summary.cracks_normal, s.summary.cracks_shear
             );
         }
         rows.push([mean_std(&normal), mean_std(&shear), mean_std(&total)]);
@@ -421,9 +428,10 @@ fn table3() {
             let colour = palette(series.len());
             series.push(Series::line(
                 format!("{regime} {kind}"),
-                v.iter()
-                    .enumerate()
-                    .map(|(i, c)| ((i + 1) as f64, *c))
+                row.samples
+                    .iter()
+                    .zip(v.iter())
+                    .map(|(s, c)| (s.seed as f64, *c))
                     .collect(),
                 colour,
             ));
@@ -458,6 +466,7 @@ fn table3() {
     )
     .unwrap_or_else(|e| panic!("{e}"));
     println!("plot: {}", png.display());
+    println!("study table: {}", written.markdown.display());
 }
 
 /// Soft gel: full capillary forces at once, then released as the surface
