@@ -17,6 +17,10 @@ use crate::{InspectError, Result};
 pub struct Info {
     pub file: String,
     pub size_bytes: u64,
+    /// `Some(why)` for a recording that stops short (a run killed or out of
+    /// disk: no summary section, the last chunk cut); everything else here
+    /// is then of the complete messages before the cut. `None` = complete.
+    pub partial: Option<String>,
     pub messages: u64,
     pub topics: Vec<TopicInfo>,
     /// Frames (force frames, else stats, else equilibrium reports).
@@ -60,14 +64,16 @@ pub struct CrackInfo {
     pub shear_second_period: u64,
 }
 
-/// Reads `path` once for its topics and once for its content.
+/// Reads `path` once for its topics and once for its content. A recording
+/// that stops short (see [`Info::partial`]) is reported up to the cut,
+/// not refused; damage is an error.
 pub fn info(path: &Path) -> Result<Info> {
     let size_bytes = std::fs::metadata(path)
         .map_err(|e| InspectError::io(path, e))?
         .len();
     let mut topics: BTreeMap<String, TopicInfo> = BTreeMap::new();
     let mut messages = 0;
-    raw::for_each_message(path, |m| {
+    let cut = raw::for_each_complete_message(path, |m| {
         messages += 1;
         let t = m.log_time as f64 * 1e-9;
         let e = topics
@@ -94,7 +100,10 @@ pub fn info(path: &Path) -> Result<Info> {
         e.log_time_s = [e.log_time_s[0].min(t), e.log_time_s[1].max(t)];
         Ok(())
     })?;
-    let rec = Recording::open(path)?;
+    let (rec, decoded_cut) = Recording::open_prefix(path)?;
+    // Both readers stop at the same record; the protocol one says more
+    // (a temporary file of a killed run is named as such).
+    let partial = decoded_cut.map(|e| e.to_string()).or(cut);
     let frames = timeline::frames(&rec);
     let mut cracks = CrackInfo::default();
     for b in &rec.breaks {
@@ -109,6 +118,7 @@ pub fn info(path: &Path) -> Result<Info> {
     Ok(Info {
         file: path.display().to_string(),
         size_bytes,
+        partial,
         messages,
         topics: topics.into_values().collect(),
         frames: frames.len(),
@@ -152,6 +162,14 @@ impl Info {
             "{}  ({} bytes, {} messages)",
             self.file, self.size_bytes, self.messages
         );
+        if let Some(why) = &self.partial {
+            let _ = writeln!(
+                o,
+                "PARTIAL RECORDING (incomplete: the writer did not finish it): {why}\n\
+                 everything below is of the {} complete messages before the cut",
+                self.messages
+            );
+        }
         let _ = writeln!(o, "\ntopics:");
         let w = self.topics.iter().map(|t| t.topic.len()).max().unwrap_or(5);
         for t in &self.topics {

@@ -68,7 +68,8 @@ enum Command {
     },
 }
 
-/// Exit status: 0 done, 2 bad input (refused before any output is
+/// Exit status: 0 done (`info` of a partial recording included: it prints
+/// what the file holds and warns), 2 bad input (refused before any output is
 /// written), 1 an output could not be written (stdout included).
 fn main() -> ExitCode {
     let cli = parse_args();
@@ -115,6 +116,16 @@ fn run(command: Command) -> Result<(), InspectError> {
         Command::Info { recording, json } => {
             let info = inspect::info::info(&recording)?;
             print(&if json { info.to_json() } else { info.to_text() })?;
+            if info.partial.is_some() {
+                // Exit 0: what the file holds has been printed; the warning
+                // (and `partial` in the output) says it is incomplete.
+                eprint(&format!(
+                    "pnm-inspect: warning: {} is a partial recording (the writer did not \
+                     finish it); the information above is of its {} complete messages\n",
+                    recording.display(),
+                    info.messages
+                ))?;
+            }
         }
         Command::Plot {
             recording,

@@ -47,6 +47,33 @@ impl Recording {
         Self::from_messages(&name, msgs)
     }
 
+    /// [`Recording::open`] of a recording that may stop short (killed
+    /// writer, full disk): every complete message before the cut, and the
+    /// error that reported the cut (`None` for a complete file). Any other
+    /// error (damage, a missing header) is still an error.
+    pub fn open_prefix(path: &Path) -> Result<(Self, Option<ProtocolError>)> {
+        let name = path.display().to_string();
+        let mut source = McapSource::open_file(path)?;
+        let mut msgs = Vec::new();
+        let mut cut = None;
+        while let Some(m) = source.next_message() {
+            match m {
+                Ok(m) => msgs.push(m),
+                Err(e @ ProtocolError::Truncated { .. }) => {
+                    cut = Some(e);
+                    break;
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+        match (Self::from_messages(&name, msgs), cut) {
+            (Ok(rec), cut) => Ok((rec, cut)),
+            // Cut before the header was complete: the cut is the news.
+            (Err(_), Some(cut)) => Err(cut.into()),
+            (Err(e), None) => Err(e),
+        }
+    }
+
     /// Reads and merges several files of one run (see the module doc).
     pub fn open_all(paths: &[PathBuf]) -> Result<Self> {
         let (first, rest) = paths

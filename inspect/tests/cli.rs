@@ -106,7 +106,14 @@ fn bad_input_is_a_clear_error_naming_the_file() {
     let bytes = std::fs::read(&rec).unwrap();
     let cut = dir.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
-    fails_with(&run(&["info", s(&cut)]), &["cut.mcap", "truncated"]);
+    fails_with(
+        &run(&["plot", s(&cut), "--out", s(&dir)]),
+        &["cut.mcap", "truncated"],
+    );
+    // `info` describes what comes before the cut and says it is partial.
+    let o = run(&["info", s(&cut)]);
+    assert_eq!(o.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("cut.mcap is a partial recording"));
 
     // No header.
     let headless = dir.join("headless.mcap");

@@ -528,25 +528,48 @@ impl Scene {
                 format!("at most 10⁴ lattice spacings ({:e} m)", 1e4 * l),
             );
         }
-        positive("air.gas_pressure_pa", self.air.gas_pressure_pa)?;
-        positive("air.temperature_k", self.air.temperature_k)?;
-        positive(
-            "air.vapour_diffusivity_m2_s",
-            self.air.vapour_diffusivity_m2_s,
-        )?;
-        positive(
-            "air.vapour_molar_mass_kg_mol",
-            self.air.vapour_molar_mass_kg_mol,
-        )?;
-        positive("water.density_kg_m3", self.water.density_kg_m3)?;
-        positive("water.surface_tension_n_m", self.water.surface_tension_n_m)?;
-        positive(
-            "water.kinematic_viscosity_m2_s",
-            self.water.kinematic_viscosity_m2_s,
-        )?;
+        for (key, v, range) in [
+            (
+                "air.gas_pressure_pa",
+                self.air.gas_pressure_pa,
+                GAS_PRESSURE_PA,
+            ),
+            ("air.temperature_k", self.air.temperature_k, TEMPERATURE_K),
+            (
+                "air.vapour_diffusivity_m2_s",
+                self.air.vapour_diffusivity_m2_s,
+                VAPOUR_DIFFUSIVITY_M2_S,
+            ),
+            (
+                "air.vapour_molar_mass_kg_mol",
+                self.air.vapour_molar_mass_kg_mol,
+                MOLAR_MASS_KG_MOL,
+            ),
+            (
+                "water.saturation_vapour_pressure_pa",
+                self.water.saturation_vapour_pressure_pa,
+                SATURATION_VAPOUR_PRESSURE_PA,
+            ),
+            (
+                "water.density_kg_m3",
+                self.water.density_kg_m3,
+                DENSITY_KG_M3,
+            ),
+            (
+                "water.surface_tension_n_m",
+                self.water.surface_tension_n_m,
+                SURFACE_TENSION_N_M,
+            ),
+            (
+                "water.kinematic_viscosity_m2_s",
+                self.water.kinematic_viscosity_m2_s,
+                KINEMATIC_VISCOSITY_M2_S,
+            ),
+        ] {
+            within(key, v, &range)?;
+        }
         let p_sat = self.water.saturation_vapour_pressure_pa;
         let p_g = self.air.gas_pressure_pa;
-        positive("water.saturation_vapour_pressure_pa", p_sat)?;
         if !(p_sat < p_g) {
             return bad(
                 "water.saturation_vapour_pressure_pa",
@@ -648,19 +671,109 @@ impl Scene {
 /// `forces.scale_n = 1e308` infinite forces).
 const MAGNITUDE: std::ops::RangeInclusive<f64> = 1e-30..=1e30;
 
+/// The physical range of a scene quantity: `lo..=hi` in `unit`, and why.
+struct PhysicalRange {
+    lo: f64,
+    hi: f64,
+    unit: &'static str,
+    why: &'static str,
+}
+
+/// From a rough vacuum (freeze drying runs at ~10 Pa) to 1000 bar; far
+/// above, `ln((p_g − p_v,∞)/(p_g − p_v*))` of the vapour potential rounds
+/// to 0 in a double (`1e30` stalled with "evaporates 0 kg/s").
+const GAS_PRESSURE_PA: PhysicalRange = PhysicalRange {
+    lo: 1.0,
+    hi: 1e8,
+    unit: "Pa",
+    why: "from a rough vacuum to 1000 bar",
+};
+const TEMPERATURE_K: PhysicalRange = PhysicalRange {
+    lo: 150.0,
+    hi: 650.0,
+    unit: "K",
+    why: "a liquid that evaporates: −123 °C to about water's critical point, 647 K",
+};
+/// Gas diffusivities are ~10⁻⁵ m²/s at 1 bar and scale as 1/p_g.
+const VAPOUR_DIFFUSIVITY_M2_S: PhysicalRange = PhysicalRange {
+    lo: 1e-9,
+    hi: 10.0,
+    unit: "m²/s",
+    why: "a gas-phase diffusivity, ~2.5e-5 m²/s at 1 bar, ∝ 1/p_g",
+};
+const MOLAR_MASS_KG_MOL: PhysicalRange = PhysicalRange {
+    lo: 1e-3,
+    hi: 1.0,
+    unit: "kg/mol",
+    why: "hydrogen 0.002 to heavy organic solvents; water 0.018",
+};
+/// Below 1 mPa `p_v*/p_g` nears the double's resolution and the
+/// potential rounds to 0; water's critical pressure is 22 MPa.
+const SATURATION_VAPOUR_PRESSURE_PA: PhysicalRange = PhysicalRange {
+    lo: 1e-3,
+    hi: 2.3e7,
+    unit: "Pa",
+    why: "water: 611 Pa at 0 °C, 22 MPa at its critical point",
+};
+const DENSITY_KG_M3: PhysicalRange = PhysicalRange {
+    lo: 100.0,
+    hi: 25_000.0,
+    unit: "kg/m³",
+    why: "a liquid: liquid hydrogen 71, mercury 13 534; water 998",
+};
+const SURFACE_TENSION_N_M: PhysicalRange = PhysicalRange {
+    lo: 1e-4,
+    hi: 1.0,
+    unit: "N/m",
+    why: "a liquid: liquid helium 3.5e-4, mercury 0.49; water 0.073",
+};
+/// Wider than any liquid: the viscous regime's limits (ν → 0 is the
+/// nonviscous regime, ν → ∞ the immobile one) are run at 10⁻⁶ and 10⁶ ×
+/// water's ν.
+const KINEMATIC_VISCOSITY_M2_S: PhysicalRange = PhysicalRange {
+    lo: 1e-13,
+    hi: 1e3,
+    unit: "m²/s",
+    why: "liquids span 1.1e-7 (mercury) to ~1e-2 (honey); beyond, to 1e-6 and 1e6 × water, \
+          the regime's nonviscous and immobile limits",
+};
+
+/// Refuses a value outside its physical range (NaN included), naming the
+/// key, the value, the range and why.
+fn within(key: &str, v: f64, r: &PhysicalRange) -> Result<(), Error> {
+    if (r.lo..=r.hi).contains(&v) {
+        return Ok(());
+    }
+    Err(Error::InvalidValue {
+        key: key.to_string(),
+        value: short(v),
+        allowed: format!(
+            "a finite value > 0 within {}..={} {} ({})",
+            short(r.lo),
+            short(r.hi),
+            r.unit,
+            r.why
+        ),
+    })
+}
+
+/// A number as written in a scene: `1e30`, not 31 digits.
+fn short(v: f64) -> String {
+    if v.is_finite() && v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
 fn positive(key: &str, v: f64) -> Result<(), Error> {
     if MAGNITUDE.contains(&v) {
         Ok(())
     } else {
-        // 1e300 printed in full is 301 digits.
-        let value = if v.is_finite() && v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
-            format!("{v:e}")
-        } else {
-            v.to_string()
-        };
         Err(Error::InvalidValue {
             key: key.to_string(),
-            value,
+            // 1e300 printed in full is 301 digits.
+            value: short(v),
             allowed: format!(
                 "a finite value > 0, within {:e}..={:e}",
                 MAGNITUDE.start(),

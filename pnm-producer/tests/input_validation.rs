@@ -57,3 +57,77 @@ fn row13_scene_values_are_checked_by_key() {
     }
     assert!(partials(&d).is_empty(), "{:?}", partials(&d));
 }
+
+/// Issue 24, item E: `air.gas_pressure_pa=1e30` stalled ("evaporates 0
+/// kg/s") naming no key. Every air and liquid property has a physical
+/// range; a value outside it (either side, and NaN) exits 2 naming the
+/// key, the value and the range, and writes nothing.
+#[test]
+fn air_and_liquid_properties_outside_their_physical_range_are_refused_by_key() {
+    let d = scratch(
+        env!("CARGO_TARGET_TMPDIR"),
+        "pnm-input-validation",
+        "physical-ranges",
+    );
+    for (key, range, bad) in [
+        (
+            "air.gas_pressure_pa",
+            "1..=1e8 Pa",
+            &["1e30", "0.5", "nan"][..],
+        ),
+        ("air.temperature_k", "150..=650 K", &["1e30", "10", "inf"]),
+        (
+            "air.vapour_diffusivity_m2_s",
+            "1e-9..=10 m²/s",
+            &["1e30", "1e-12"],
+        ),
+        (
+            "air.vapour_molar_mass_kg_mol",
+            "0.001..=1 kg/mol",
+            &["1e30", "1e-6"],
+        ),
+        (
+            "water.saturation_vapour_pressure_pa",
+            "0.001..=2.3e7 Pa",
+            &["1e-30", "nan"],
+        ),
+        (
+            "water.density_kg_m3",
+            "100..=25000 kg/m³",
+            &["1e-30", "1e6"],
+        ),
+        (
+            "water.surface_tension_n_m",
+            "0.0001..=1 N/m",
+            &["1e30", "1e-9"],
+        ),
+        (
+            "water.kinematic_viscosity_m2_s",
+            "1e-13..=1000 m²/s",
+            &["1e30", "1e-15"],
+        ),
+    ] {
+        for value in bad {
+            let set = format!("{key}={value}");
+            let o = run_in(BIN, &["--set", &set, "--out", "x.mcap", "--quiet"], &d);
+            let shown = match *value {
+                "nan" => "NaN",
+                "inf" => "inf",
+                v => v,
+            };
+            fails(&o, 2, &[&format!("{key} = {shown}"), range, "out of range"]);
+            assert!(!d.join("x.mcap").exists(), "{set}");
+        }
+    }
+    // The ends of each range are accepted (the scene validates; a run at
+    // 1000 bar dries like one at 1 bar, only slower).
+    for set in [
+        "air.gas_pressure_pa=1e8",
+        "air.temperature_k=650",
+        "air.temperature_k=150",
+        "water.saturation_vapour_pressure_pa=0.001",
+    ] {
+        pnm_producer::Scene::load(None, &[set.to_string()]).expect(set);
+    }
+    assert!(partials(&d).is_empty(), "{:?}", partials(&d));
+}

@@ -2,9 +2,10 @@
 //! a captured stream written by this crate, sees every topic with the right
 //! count, and parses every JSON message with `json.loads`.
 //!
-//! Python: `$MCAP_PYTHON`, else `<workspace>/.venv/bin/python` (which
-//! `.ci/run` creates with `pip install mcap`). Without it the test fails
-//! when `CI` is set and otherwise only says loudly that it did not run.
+//! Python: `$MCAP_PYTHON`, else `<workspace>/.venv/bin/python`, which
+//! `scripts/test-setup` creates with the `mcap` package (issue 24, row 15:
+//! the README's test command runs it first). Without it the test fails
+//! naming that script; it never passes without checking.
 
 mod common;
 
@@ -83,18 +84,17 @@ fn check(report: &serde_json::Value, msgs: &[Message], seekable: bool) {
     }
 }
 
+/// Row 15: the official Python reader reads a file and a captured stream
+/// (as a file and from a pipe) with every topic, schema and count; a
+/// missing reader fails this test instead of skipping it.
 #[test]
 fn official_python_reader_reads_files_and_streams() {
     let Some(py) = python().filter(python_has_mcap) else {
-        let msg = "python with the `mcap` package not found (set MCAP_PYTHON or create \
-                   <workspace>/.venv with `pip install mcap`)";
-        if std::env::var_os("CI").is_some() {
-            panic!("{msg}");
-        }
-        // Straight to fd 2: libtest hides `eprintln!` of passing tests.
-        let note = format!("\n!!!!!!!!\n!!! SKIPPED external MCAP conformance: {msg}\n!!!!!!!!\n");
-        let _ = std::io::stderr().write_all(note.as_bytes());
-        return;
+        panic!(
+            "prerequisite missing: no Python with the `mcap` package ($MCAP_PYTHON unset or \
+             without it, and no <workspace>/.venv/bin/python that imports mcap.reader); \
+             run `scripts/test-setup` (creates .venv and pip-installs mcap), then the tests again"
+        );
     };
     let msgs = recording(2 * common::K + 1, 40);
 
@@ -118,4 +118,19 @@ fn official_python_reader_reads_files_and_streams() {
     check(&reports[2], &msgs, false);
     std::fs::remove_file(file).ok();
     std::fs::remove_file(captured).ok();
+}
+
+/// Row 15: the set-up script the failure message names exists and is
+/// executable (the README's test command runs it before `cargo test`).
+#[test]
+fn the_setup_script_named_by_the_failure_exists() {
+    use std::os::unix::fs::PermissionsExt;
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scripts/test-setup");
+    let mode = std::fs::metadata(&script)
+        .unwrap_or_else(|e| panic!("{}: {e}", script.display()))
+        .permissions()
+        .mode();
+    assert!(mode & 0o111 != 0, "{} is not executable", script.display());
+    let text = std::fs::read_to_string(&script).unwrap();
+    assert!(text.contains("python3 -m venv") && text.contains("mcap"));
 }

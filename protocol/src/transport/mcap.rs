@@ -9,8 +9,10 @@
 //! file with a summary. Every channel carries the schema record of
 //! [`crate::schema`] and the metadata `protocol_version = "<major>.<minor>"`.
 //!
-//! The reader pulls bytes as it needs them (`mcap::io::MessageReader` over
-//! the sans-io parser), so it never waits for the end of a live stream.
+//! The reader pulls bytes as it needs them ([`RawMessages`] over the
+//! sans-io parser), so it never waits for the end of a live stream, and
+//! its memory grows only with the bytes that arrive, not with the length a
+//! record claims.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -493,7 +495,7 @@ fn raw_stdin() -> Box<dyn Read + Send> {
 /// index (0-based, recording order).
 pub struct McapSource {
     name: String,
-    reader: mcap::io::MessageReader<Box<dyn Read + Send>>,
+    reader: RawMessages<Box<dyn Read + Send>>,
     /// Complete messages read from the recording, including skipped ones.
     seen: u64,
     /// Channels already checked against the expected schema record.
@@ -528,7 +530,7 @@ impl McapSource {
     pub fn from_reader(r: Box<dyn Read + Send>, name: &str) -> Self {
         Self {
             name: name.into(),
-            reader: mcap::io::MessageReader::new_with_options(r, read_options()),
+            reader: RawMessages::new(r, read_options()),
             seen: 0,
             checked: HashMap::new(),
             done: false,
@@ -662,10 +664,81 @@ impl MessageSource for McapSource {
     }
 }
 
+/// Largest read handed to the parser at once. The parser asks for a
+/// whole record (or chunk) at a time, up to [`MAX_RECORD_BYTES`]; giving
+/// it the bytes in steps of this size means a damaged length field in a
+/// small file costs what the file holds, not the 1 GiB it claims
+/// (`mcap::io::MessageReader` zero-fills the full claim first: ~1 s and
+/// 1 GiB for a 30 KB file, found by `tests/fuzz_mcap.rs`).
+const READ_STEP: usize = 1 << 20;
+
+/// Messages of an MCAP file or stream in file order, with their channels,
+/// pulled from `source` as the parser needs them: `mcap::io::MessageReader`
+/// with memory bounded by the bytes read (at most 1 MiB is handed to the
+/// parser at a time, however long the record it reads claims to be). Every
+/// message is yielded as soon as its record (or chunk) is complete; nothing
+/// is yielded after the first error.
+pub struct RawMessages<R> {
+    source: R,
+    reader: mcap::sans_io::MessageReader,
+    done: bool,
+}
+
+impl<R: Read> RawMessages<R> {
+    pub fn new(source: R, options: LinearReaderOptions) -> Self {
+        Self {
+            source,
+            reader: mcap::sans_io::MessageReader::new_with_options(options),
+            done: false,
+        }
+    }
+}
+
+impl<R: Read> Iterator for RawMessages<R> {
+    type Item = Result<mcap::Message<'static>, McapError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        use mcap::sans_io::MessageReadEvent;
+        if self.done {
+            return None;
+        }
+        while let Some(event) = self.reader.next_event() {
+            match event {
+                Ok(MessageReadEvent::ReadRequest(need)) => {
+                    let want = need.clamp(1, READ_STEP);
+                    // Retry on `Interrupted` before `notify_read`: notifying
+                    // zero bytes means the end of the input.
+                    let read = loop {
+                        match self.source.read(self.reader.insert(want)) {
+                            Ok(n) => break n,
+                            Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                            Err(e) => {
+                                self.done = true;
+                                return Some(Err(e.into()));
+                            }
+                        }
+                    };
+                    self.reader.notify_read(read);
+                }
+                Ok(MessageReadEvent::Message(m)) => return Some(Ok(m)),
+                Err(e) => {
+                    self.done = true;
+                    return Some(Err(e));
+                }
+            }
+        }
+        self.done = true;
+        None
+    }
+}
+
+/// Options of every reader of recordings (this crate's and `inspect`'s):
+/// the record length limit and every CRC checked.
+///
 /// The mcap reader checks no CRC by default. Chunk CRCs are checked
 /// *before* any message of the chunk is handed out, so a damaged message is
 /// never delivered; the data and summary CRCs catch damage elsewhere.
-fn read_options() -> LinearReaderOptions {
+pub fn read_options() -> LinearReaderOptions {
     LinearReaderOptions::default()
         .with_record_length_limit(MAX_RECORD_BYTES)
         .with_prevalidate_chunk_crcs(true)
