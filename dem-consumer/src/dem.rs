@@ -3,18 +3,15 @@
 //! dynamic engine is built from.
 
 use crate::balance::unbalanced_ratio;
-use crate::contact::ContactLaw;
-use crate::contact_bond::ContactBond;
 use crate::damping::ViscousTable;
 use crate::effects::{Effects, Stopwatch};
 use crate::error::DemError;
-use crate::kernel::{
-    self, BreakEvent, EffectSet, KernelParams, MODEL_CONTACT, MODEL_NONE, MODEL_PARALLEL, Scratch,
-    StepSums,
-};
+use crate::kernel::{self, BreakEvent, EffectSet, KernelParams, Scratch, StepSums};
 use crate::lattice::{AXES, Lattice};
-use crate::material::{BondModel, Material};
-use crate::parallel_bond::{BondLoad, ParallelBond};
+use crate::law::contact::ContactLaw;
+use crate::law::parallel_bond::BondLoad;
+use crate::law::{BondLaw, Springs, WithLaw};
+use crate::material::Material;
 use crate::rigid_body::RigidBodyHold;
 use crate::state::{Bonds, Particles};
 use crate::timestep::{BondSprings, TimeStepBound, critical_time_step};
@@ -37,8 +34,8 @@ pub struct Dem {
     pub breaks: Vec<(u32, BreakEvent)>,
     /// Mean |external force| of the current frame \[N\].
     pub mean_external_force_n: f64,
-    intact_contact_bonds: u64,
-    intact_parallel_bonds: u64,
+    /// Intact bonds (the bond law's work per step).
+    intact_bonds: u64,
     hold: RigidBodyHold,
     scratch: Scratch,
     threads: usize,
@@ -73,48 +70,16 @@ impl Dem {
             material.shear_stiffness_n_m,
             material.friction,
         );
-        let (model, parallel, contact_bond) = match material.bond {
-            BondModel::None => (MODEL_NONE, None, None),
-            BondModel::Contact {
-                normal_strength_n,
-                shear_strength_n,
-            } => (
-                MODEL_CONTACT,
-                None,
-                Some(ContactBond {
-                    normal_strength_n,
-                    shear_strength_n,
-                    area_m2: std::f64::consts::PI * r * r,
-                }),
-            ),
-            BondModel::Parallel {
-                normal_stiffness_n_m3,
-                shear_stiffness_n_m3,
-                normal_strength_pa,
-                shear_strength_pa,
-                radius_ratio,
-            } => (
-                MODEL_PARALLEL,
-                Some(ParallelBond::new(
-                    r,
-                    radius_ratio,
-                    normal_stiffness_n_m3,
-                    shear_stiffness_n_m3,
-                    normal_strength_pa,
-                    shear_strength_pa,
-                )),
-                None,
-            ),
-        };
+        let bond = material.bond;
         let effect_set = EffectSet {
-            model,
             rotation: material.rotation,
             viscous: material.damping_kind.viscous() && material.damping_ratio > 0.0,
             local: material.damping_kind.local() && material.local_damping > 0.0,
         };
         let m_eff = mass / 2.0;
-        let bond_k = parallel.map_or((0.0, 0.0), |p| (p.normal_n_m, p.shear_n_m));
-        let bond_rotation = parallel.map_or((0.0, 0.0), |p| (p.bending_nm, p.twisting_nm));
+        let springs = bond.springs();
+        let bond_k = springs.map_or((0.0, 0.0), |p| (p.normal_n_m, p.shear_n_m));
+        let bond_rotation = springs.map_or((0.0, 0.0), |p| (p.bending_nm, p.twisting_nm));
         let viscous = if effect_set.viscous {
             ViscousTable::new(
                 material.damping_ratio,
@@ -127,7 +92,8 @@ impl Dem {
         } else {
             ViscousTable::default()
         };
-        let stiffest = if parallel.is_some() { 3 } else { 1 };
+        // Viscous state: contact spring on, and the bond's springs if it has any.
+        let stiffest = if springs.is_some() { 3 } else { 1 };
         let springs = BondSprings {
             normal_n_m: contact.normal_stiffness_n_m + bond_k.0,
             shear_n_m: contact.shear_stiffness_n_m + bond_k.1,
@@ -152,14 +118,13 @@ impl Dem {
             contact,
             viscous,
             local_damping: material.local_damping,
-            parallel,
-            contact_bond,
+            bond,
             dims: lattice.dims,
         };
         let n = lattice.particle_count;
         let threads = threads.max(1);
         let particles = Particles::new(n, mass, inertia);
-        let bonds = Bonds::new(&lattice, model != MODEL_NONE);
+        let bonds = Bonds::new(&lattice, bond.bonds());
         let intact = bonds.intact_count();
         let pool = if threads > 1 {
             Some(
@@ -174,14 +139,15 @@ impl Dem {
         // A rigid rotation costs no energy with spins, or with nothing that
         // carries shear (see `rigid_body`).
         let shear_free =
-            model == MODEL_NONE && (contact.friction == 0.0 || contact.shear_stiffness_n_m == 0.0);
+            !bond.bonds() && (contact.friction == 0.0 || contact.shear_stiffness_n_m == 0.0);
         let hold_rotation = effect_set.rotation || shear_free;
         let mut effects = Effects::default();
         effects.contacts.enabled = true;
         effects.integration.enabled = true;
         effects.friction.enabled = material.friction > 0.0;
-        effects.contact_bonds.enabled = model == MODEL_CONTACT;
-        effects.parallel_bonds.enabled = model == MODEL_PARALLEL;
+        if let Some(c) = bond.effect().and_then(|name| effects.bond_law_mut(name)) {
+            c.enabled = true;
+        }
         effects.viscous_damping.enabled = effect_set.viscous;
         effects.local_damping.enabled = effect_set.local;
         effects.rotation.enabled = effect_set.rotation;
@@ -201,8 +167,7 @@ impl Dem {
             inertia_kg_m2: inertia,
             time_step_bound: bound,
             mean_external_force_n: 0.0,
-            intact_contact_bonds: if model == MODEL_CONTACT { intact } else { 0 },
-            intact_parallel_bonds: if model == MODEL_PARALLEL { intact } else { 0 },
+            intact_bonds: intact,
             threads,
             pool,
         })
@@ -265,8 +230,14 @@ impl Dem {
         let e = &mut self.effects;
         e.contacts.work += nb;
         e.friction.work += sums.friction_work;
-        e.contact_bonds.work += self.intact_contact_bonds;
-        e.parallel_bonds.work += self.intact_parallel_bonds;
+        if let Some(c) = self
+            .params
+            .bond
+            .effect()
+            .and_then(|name| e.bond_law_mut(name))
+        {
+            c.work += self.intact_bonds;
+        }
         if fx.viscous {
             e.viscous_damping.work += nb;
         }
@@ -277,11 +248,7 @@ impl Dem {
         if fx.local {
             e.local_damping.work += np;
         }
-        match fx.model {
-            MODEL_CONTACT => self.intact_contact_bonds -= sums.breaks,
-            MODEL_PARALLEL => self.intact_parallel_bonds -= sums.breaks,
-            _ => {}
-        }
+        self.intact_bonds -= sums.breaks;
         sums
     }
 
@@ -366,32 +333,30 @@ impl Dem {
         let (_, overlap) = self.pair_geometry(d, p, &self.particles.displacement_m);
         let bonded = b.intact[p];
         let mut f_n = 0.0;
-        let contact_active = overlap > 0.0 || (bonded && self.effect_set.model == MODEL_CONTACT);
+        let bond = &self.params.bond;
+        let contact_active = overlap > 0.0 || (bonded && bond.grips_contact());
         if contact_active {
             f_n += self.params.contact.normal_stiffness_n_m * overlap;
         }
-        if bonded
-            && self.effect_set.model == MODEL_PARALLEL
-            && let Some(pb) = self.params.parallel
-        {
-            f_n += pb.normal_n_m * overlap;
+        if bonded && let Some(springs) = bond.springs() {
+            f_n += springs.normal_n_m * overlap;
         }
         let shear = norm(add(b.contact_shear_n[p], b.bond_shear_n[p]));
         (f_n, shear)
     }
 
-    /// The force and moment the intact parallel bond of slot `p` of
-    /// direction `d` carries, with the normal it acts along (`None` without
-    /// one).
+    /// The force and moment the intact bond of slot `p` of direction `d`
+    /// carries with its own springs, with the normal it acts along (`None`
+    /// without one, or for a law without springs of its own).
     pub fn bond_load(&self, d: usize, p: usize) -> Option<(BondLoad, V3)> {
         let b = &self.bonds.dirs[d];
-        let pb = self.params.parallel?;
-        if self.effect_set.model != MODEL_PARALLEL || !b.exists[p] || !b.intact[p] {
+        let springs: Springs = self.params.bond.springs()?;
+        if !b.exists[p] || !b.intact[p] {
             return None;
         }
         let (n, overlap) = self.pair_geometry(d, p, &self.particles.displacement_m);
         let load = BondLoad {
-            normal_n: pb.normal_n_m * overlap,
+            normal_n: springs.normal_n_m * overlap,
             shear_n: b.bond_shear_n[p],
             moment_nm: b.bond_moment_nm[p],
         };
@@ -425,10 +390,10 @@ impl Dem {
 
     /// Runs `f` with bonds that cannot break (their strengths infinite).
     pub fn with_unbreakable_bonds<T>(&mut self, f: impl FnOnce(&mut Dem) -> T) -> T {
-        let strong = self.params.parallel;
-        self.params.parallel = strong.map(|pb| pb.unbreakable());
+        let strong = self.params.bond;
+        self.params.bond = strong.unbreakable();
         let out = f(self);
-        self.params.parallel = strong;
+        self.params.bond = strong;
         out
     }
 
@@ -437,22 +402,10 @@ impl Dem {
     /// the slots hold (the kernel's incremental state after the step whose
     /// forces were evaluated at those displacements).
     pub fn elastic_energy_j(&self, displacement_m: &[V3]) -> f64 {
-        let mut e = 0.0;
-        for (d, p) in self.lattice.slots() {
-            let b = &self.bonds.dirs[d];
-            let (n, overlap) = self.pair_geometry(d, p, displacement_m);
-            let bonded = b.intact[p];
-            if overlap > 0.0 || (bonded && self.effect_set.model == MODEL_CONTACT) {
-                e += self.params.contact.energy_j(overlap, b.contact_shear_n[p]);
-            }
-            if bonded
-                && self.effect_set.model == MODEL_PARALLEL
-                && let Some(pb) = self.params.parallel
-            {
-                e += pb.energy_j(overlap, b.bond_shear_n[p], b.bond_moment_nm[p], n);
-            }
-        }
-        e
+        self.params.bond.with(ElasticEnergy {
+            dem: self,
+            displacement_m,
+        })
     }
 
     /// Work \[J\] of the current external forces over `displacement_m`
@@ -475,5 +428,31 @@ impl Dem {
     /// the switch exists to test exactly that.
     pub fn set_simd(&mut self, on: bool) {
         self.scratch.simd = on;
+    }
+}
+
+/// [`Dem::elastic_energy_j`] for one bond law.
+struct ElasticEnergy<'a> {
+    dem: &'a Dem,
+    displacement_m: &'a [V3],
+}
+
+impl WithLaw for ElasticEnergy<'_> {
+    type Out = f64;
+    fn run<B: BondLaw>(self, law: &B) -> f64 {
+        let dem = self.dem;
+        let mut e = 0.0;
+        for (d, p) in dem.lattice.slots() {
+            let b = &dem.bonds.dirs[d];
+            let (n, overlap) = dem.pair_geometry(d, p, self.displacement_m);
+            let bonded = b.intact[p];
+            if overlap > 0.0 || (bonded && B::GRIPS_CONTACT) {
+                e += dem.params.contact.energy_j(overlap, b.contact_shear_n[p]);
+            }
+            if bonded && B::ADDS_SPRINGS {
+                e += law.energy_j(overlap, b.bond_shear_n[p], b.bond_moment_nm[p], n);
+            }
+        }
+        e
     }
 }

@@ -2,8 +2,8 @@
 //!
 //! An effect is enabled only when the material names it; a disabled
 //! effect's code path is not instantiated, so its counter stays at zero work
-//! (the tests check this). Work units: `contacts`, `friction`,
-//! `contact_bonds`, `parallel_bonds`, `viscous_damping` count
+//! (the tests check this). Work units: `contacts`, `friction`, the bond
+//! laws' counters (`contact_bonds`, `parallel_bonds`), `viscous_damping` count
 //! interaction-steps (one pair evaluated in one step; friction counts
 //! Coulomb-cap evaluations); `integration`, `rotation`, `local_damping`
 //! count particle-steps; `snapshots` counts snapshots written.
@@ -25,12 +25,13 @@ pub struct Counter {
     pub time_s: f64,
 }
 
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Effects {
     pub contacts: Counter,
     pub friction: Counter,
-    pub contact_bonds: Counter,
-    pub parallel_bonds: Counter,
+    /// One counter per bond law that has one, in the order laws are listed
+    /// (`crate::law::EFFECTS`).
+    pub bond_laws: Vec<(&'static str, Counter)>,
     pub viscous_damping: Counter,
     pub integration: Counter,
     pub rotation: Counter,
@@ -38,7 +39,34 @@ pub struct Effects {
     pub snapshots: Counter,
 }
 
+impl Default for Effects {
+    fn default() -> Self {
+        Self {
+            contacts: Counter::default(),
+            friction: Counter::default(),
+            bond_laws: crate::law::EFFECTS
+                .iter()
+                .flatten()
+                .map(|&name| (name, Counter::default()))
+                .collect(),
+            viscous_damping: Counter::default(),
+            integration: Counter::default(),
+            rotation: Counter::default(),
+            local_damping: Counter::default(),
+            snapshots: Counter::default(),
+        }
+    }
+}
+
 impl Effects {
+    /// The counter of the bond law whose effect is `name`.
+    pub fn bond_law_mut(&mut self, name: &str) -> Option<&mut Counter> {
+        self.bond_laws
+            .iter_mut()
+            .find(|(n, _)| *n == name)
+            .map(|(_, c)| c)
+    }
+
     pub fn to_protocol(&self) -> Vec<EffectCounter> {
         let e = |name: &str, c: &Counter| EffectCounter {
             name: name.into(),
@@ -46,17 +74,16 @@ impl Effects {
             work: c.work,
             time_s: c.time_s,
         };
-        vec![
-            e("contacts", &self.contacts),
-            e("friction", &self.friction),
-            e("contact_bonds", &self.contact_bonds),
-            e("parallel_bonds", &self.parallel_bonds),
+        let mut v = vec![e("contacts", &self.contacts), e("friction", &self.friction)];
+        v.extend(self.bond_laws.iter().map(|(name, c)| e(name, c)));
+        v.extend([
             e("viscous_damping", &self.viscous_damping),
             e("integration", &self.integration),
             e("rotation", &self.rotation),
             e("local_damping", &self.local_damping),
             e("snapshots", &self.snapshots),
-        ]
+        ]);
+        v
     }
 }
 

@@ -2,42 +2,39 @@
 //!
 //! Bonds live in slots by direction (`j = i + stride`, no index arrays).
 //! The pass walks the z-layers in index order. For each layer it first
-//! evaluates the layer's own slots, one direction at a time — contact law,
-//! friction, contact/parallel bond, viscous damping, breakage — from the
-//! *old* state (the layer is integrated after them, the layers above
+//! evaluates the layer's own slots, one direction at a time — the contact
+//! spring with friction, then the bond law ([`crate::law`]: its forces,
+//! moments and breakage), then viscous damping — from the *old* state (the layer is integrated after them, the layers above
 //! later); then, row by row, every particle of the layer *gathers* the
 //! outputs of its own slots and of the slots below it (evaluated earlier in
 //! this pass) in a fixed order, applies local damping and is integrated
 //! (leapfrog). Every slot writes only its own state and output.
-//! Parallel-bond slots with rotation run four at a time where the CPU has
-//! AVX2 ([`simd`]), bit-identical to the one-at-a-time code.
+//! A bond law with a four-lane path (the parallel bond, with rotation)
+//! runs four slots at a time where the CPU has AVX2 (lane operations in
+//! [`simd`]), bit-identical to the one-at-a-time code.
 //!
 //! Threads split the lattice into slabs of z-layers. The z-bonds crossing a
 //! slab boundary are evaluated first (one layer of bonds), then every slab
 //! runs the fused pass on its own particles; the boundary outputs are
 //! read-only shared. The arithmetic of every slot and every particle is the
 //! same for any slab split, and partial sums are kept per layer and reduced
-//! in layer order, so results are bit-identical for any thread count. Which
-//! effects run is chosen by const generics: a disabled effect's code is not
-//! in the instantiated loop. Nothing here allocates (break lists are
+//! in layer order, so results are bit-identical for any thread count. The
+//! bond law is a type parameter and the other effects are const generics:
+//! the kernel is instantiated per law and effect set, and a disabled
+//! effect's code is not in the instantiated loop. Nothing here allocates (break lists are
 //! reserved up front).
 
 #[cfg(target_arch = "x86_64")]
-mod simd;
+pub(crate) mod simd;
 
 use protocol::CrackKind;
 
-use crate::contact::{ContactLaw, coulomb_cap};
-use crate::contact_bond::ContactBond;
 use crate::damping::{ViscousTable, local};
 use crate::lattice::Lattice;
-use crate::parallel_bond::ParallelBond;
+use crate::law::contact::ContactLaw;
+use crate::law::{Bond, BondLaw, BondSlot, PairMotion, WithLaw};
 use crate::state::{BondDir, Bonds, Particles};
 use crate::vec3::{V3, add, cross, dot, norm, scale, sub};
-
-pub const MODEL_NONE: u8 = 0;
-pub const MODEL_CONTACT: u8 = 1;
-pub const MODEL_PARALLEL: u8 = 2;
 
 /// Constants of the step, derived once from material and lattice.
 #[derive(Debug, Clone, Copy)]
@@ -47,8 +44,8 @@ pub struct KernelParams {
     pub contact: ContactLaw,
     pub viscous: ViscousTable,
     pub local_damping: f64,
-    pub parallel: Option<ParallelBond>,
-    pub contact_bond: Option<ContactBond>,
+    /// The bond law and its parameters.
+    pub bond: Bond,
     pub dims: [usize; 3],
 }
 
@@ -64,10 +61,10 @@ pub struct BreakEvent {
     pub mean_displacement_m: V3,
 }
 
-/// Which effects a step runs; selects the instantiated kernel.
+/// Which effects a step runs; with the bond law, selects the instantiated
+/// kernel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EffectSet {
-    pub model: u8,
     pub rotation: bool,
     pub viscous: bool,
     pub local: bool,
@@ -136,59 +133,42 @@ struct SlotOut {
     crack: Option<(CrackKind, f64, f64)>,
 }
 
-/// Mutable state of one slot.
+/// Mutable state of one slot: the contact's shear force and the bond's.
 struct SlotState<'a> {
-    intact: &'a mut bool,
     contact_shear: &'a mut V3,
-    bond_shear: &'a mut V3,
-    bond_moment: &'a mut V3,
-    locked_normal: &'a f64,
-    locked_shear: &'a V3,
-    locked_moment: &'a V3,
+    bond: BondSlot<'a>,
 }
 
 /// Constants hoisted out of the loops.
 #[derive(Clone, Copy)]
-struct Hot {
-    r: f64,
-    two_r: f64,
-    dt: f64,
-    law: ContactLaw,
-    frictional: bool,
-    viscous: ViscousTable,
-    pb: ParallelBond,
-    cb: ContactBond,
+pub(crate) struct Hot<B: BondLaw> {
+    pub r: f64,
+    pub two_r: f64,
+    pub dt: f64,
+    pub law: ContactLaw,
+    pub frictional: bool,
+    pub viscous: ViscousTable,
+    /// The bond law's constants of one step.
+    pub bond: B::Step,
     alpha: f64,
-    measure: bool,
+    pub measure: bool,
     /// Bonds carry locked-in loads: their strength is checked against the
     /// load added since they were made.
-    locked: bool,
-    pb_shear_dt: f64,
-    pb_bend_dt: f64,
-    pb_twist_minus_bend_dt: f64,
-    /// Twist minus bending dashpot [N m s].
-    twist_minus_bend_damping: f64,
+    pub locked: bool,
     #[cfg(target_arch = "x86_64")]
     lanes: Option<pulp::x86::V3>,
 }
 
-impl Hot {
-    fn new(k: &KernelParams, measure: bool, simd: bool, locked: bool) -> Self {
-        let pb = k.parallel.unwrap_or_default();
-        let dt = k.time_step_s;
+impl<B: BondLaw> Hot<B> {
+    fn new(k: &KernelParams, bond: &B, measure: bool, simd: bool, locked: bool) -> Self {
         Self {
-            pb_shear_dt: pb.shear_n_m * dt,
-            pb_bend_dt: pb.bending_nm * dt,
-            pb_twist_minus_bend_dt: (pb.twisting_nm - pb.bending_nm) * dt,
-            twist_minus_bend_damping: k.viscous.twisting_nm_s - k.viscous.bending_nm_s,
+            bond: bond.step_constants(k.time_step_s, &k.viscous),
             r: k.radius_m,
             two_r: 2.0 * k.radius_m,
             dt: k.time_step_s,
             law: k.contact,
             frictional: k.contact.friction > 0.0,
             viscous: k.viscous,
-            pb: k.parallel.unwrap_or_default(),
-            cb: k.contact_bond.unwrap_or_default(),
             alpha: k.local_damping,
             measure,
             locked,
@@ -203,7 +183,7 @@ impl Hot {
 /// dependency chain of a slot; computed for a run of slots first (see
 /// [`dir_run`]), the chains of several slots overlap.
 #[inline(always)]
-fn geometry(h: &Hot, d: usize, ui: V3, uj: V3) -> (V3, f64) {
+fn geometry<B: BondLaw>(h: &Hot<B>, d: usize, ui: V3, uj: V3) -> (V3, f64) {
     let du = sub(uj, ui);
     let mut dv = du;
     dv[d] += h.two_r;
@@ -226,8 +206,8 @@ fn geometry(h: &Hot, d: usize, ui: V3, uj: V3) -> (V3, f64) {
 /// The interaction of the pair `(i, j = i + stride_d)` from their old state.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn slot<const MODEL: u8, const ROT: bool, const VISC: bool>(
-    h: &Hot,
+fn slot<B: BondLaw, const ROT: bool, const VISC: bool>(
+    h: &Hot<B>,
     d: usize,
     ui: V3,
     uj: V3,
@@ -238,14 +218,15 @@ fn slot<const MODEL: u8, const ROT: bool, const VISC: bool>(
     st: SlotState<'_>,
 ) -> SlotOut {
     let (n, overlap) = geometry(h, d, ui, uj);
-    slot_forces::<MODEL, ROT, VISC>(h, n, overlap, vi, vj, wi, wj, st)
+    slot_forces::<B, ROT, VISC>(h, n, overlap, vi, vj, wi, wj, st)
 }
 
-/// The interaction of a pair with normal `n` and overlap `overlap`.
+/// The interaction of a pair with normal `n` and overlap `overlap`: the
+/// contact spring, then the bond law, then the dashpots.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn slot_forces<const MODEL: u8, const ROT: bool, const VISC: bool>(
-    h: &Hot,
+fn slot_forces<B: BondLaw, const ROT: bool, const VISC: bool>(
+    h: &Hot<B>,
     n: V3,
     overlap: f64,
     vi: V3,
@@ -260,103 +241,22 @@ fn slot_forces<const MODEL: u8, const ROT: bool, const VISC: bool>(
         vrel = sub(vrel, cross(scale(add(wi, wj), h.r), n));
     }
     let vn = dot(vrel, n);
-    let vs = sub(vrel, scale(n, vn));
-    let bonded = MODEL != MODEL_NONE && *st.intact;
-    let cb_holds = MODEL == MODEL_CONTACT && bonded;
-    let touching = overlap > 0.0;
-    let mut contact_active = touching || cb_holds;
-    let mut friction = 0;
-    let mut crack = None;
-
-    // Contact spring (continued into tension while a contact bond holds).
-    let mut f_n = 0.0;
-    let mut f_s = [0.0; 3];
-    if contact_active {
-        f_n = h.law.normal_stiffness_n_m * overlap;
-        f_s = h.law.shear_update(*st.contact_shear, n, vs, h.dt);
-        if !cb_holds {
-            if h.frictional {
-                friction += 1;
-                f_s = coulomb_cap(f_s, h.law.friction * f_n);
-            } else {
-                f_s = [0.0; 3];
-            }
-        }
-    }
-    if MODEL == MODEL_CONTACT && cb_holds {
-        let shear = norm(f_s);
-        if let Some(kind) = h.cb.crack(-f_n, shear) {
-            *st.intact = false;
-            crack = Some((kind, -f_n / h.cb.area_m2, shear / h.cb.area_m2));
-            // From now on a frictional contact.
-            if touching {
-                friction += 1;
-                f_s = coulomb_cap(f_s, h.law.friction * f_n);
-            } else {
-                f_n = 0.0;
-                f_s = [0.0; 3];
-                contact_active = false;
-            }
-        }
-    }
-    *st.contact_shear = f_s;
-
-    // Parallel bond.
-    let mut fb_n = 0.0;
-    let mut fb_s = [0.0; 3];
-    let mut mb = [0.0; 3];
-    let mut pb_holds = false;
-    let dw = if ROT { sub(wj, wi) } else { [0.0; 3] };
-    if MODEL == MODEL_PARALLEL && bonded {
-        let pb = &h.pb;
-        // Normal force in total form: the bond was made at zero overlap.
-        fb_n = pb.normal_n_m * overlap;
-        let old = *st.bond_shear;
-        fb_s = sub(sub(old, scale(n, dot(old, n))), scale(vs, h.pb_shear_dt));
-        if ROT {
-            // ΔM̄ = −Δt (k̄_n I Δω_s + k̄_s J Δω_n)
-            //    = −Δt (k̄_n I Δω + (k̄_s J − k̄_n I)(Δω·n) n).
-            let dwn = dot(dw, n);
-            mb = sub(
-                *st.bond_moment,
-                add(
-                    scale(dw, h.pb_bend_dt),
-                    scale(n, h.pb_twist_minus_bend_dt * dwn),
-                ),
-            );
-        }
-        // What counts toward the strength.
-        let (c_n, c_s, c_m) = if h.locked {
-            (
-                fb_n - *st.locked_normal,
-                sub(fb_s, *st.locked_shear),
-                sub(mb, *st.locked_moment),
-            )
-        } else {
-            (fb_n, fb_s, mb)
-        };
-        let mut m_n = 0.0;
-        let mut ms_sq = 0.0;
-        if ROT {
-            m_n = dot(c_m, n);
-            ms_sq = dot(c_m, c_m) - m_n * m_n;
-        }
-        if let Some(c) = pb.check(c_n, dot(c_s, c_s), m_n, ms_sq) {
-            *st.intact = false;
-            crack = Some(c);
-            fb_n = 0.0;
-            fb_s = [0.0; 3];
-            mb = [0.0; 3];
-        } else {
-            pb_holds = true;
-        }
-        *st.bond_shear = fb_s;
-        *st.bond_moment = mb;
-    }
+    let m = PairMotion {
+        n,
+        overlap,
+        vs: sub(vrel, scale(n, vn)),
+        dw: if ROT { sub(wj, wi) } else { [0.0; 3] },
+    };
+    let gripped = B::GRIPS_CONTACT && B::BONDS && *st.bond.intact;
+    let mut c = h
+        .law
+        .part(&m, *st.contact_shear, h.dt, h.frictional, gripped);
+    let bond = B::slot::<ROT, VISC>(&h.bond, &h.law, &h.viscous, &m, &mut c, st.bond, h.locked);
+    *st.contact_shear = c.f_s;
 
     // Both shear parts lie in the contact plane, so |F|² = F_n² + |F_s|².
-    let shear_elastic = add(f_s, fb_s);
-    let normal_elastic = f_n + fb_n;
+    let shear_elastic = add(c.f_s, bond.shear_n);
+    let normal_elastic = c.f_n + bond.normal_n;
     // Only steps that check convergence pay for this root.
     let elastic_mag = if h.measure {
         (normal_elastic * normal_elastic + dot(shear_elastic, shear_elastic)).sqrt()
@@ -365,29 +265,17 @@ fn slot_forces<const MODEL: u8, const ROT: bool, const VISC: bool>(
     };
     let mut normal_total = normal_elastic;
     let mut shear_total = shear_elastic;
-    // Bond moment on the upper particle, with its dashpots.
-    let mut bond_moment = mb;
     if VISC {
-        let state = (contact_active as usize) | ((pb_holds as usize) << 1);
+        let state = (c.active as usize) | ((bond.holds as usize) << 1);
         normal_total -= h.viscous.normal_n_s_m[state] * vn;
-        shear_total = sub(shear_total, scale(vs, h.viscous.shear_n_s_m[state]));
-        if ROT && pb_holds {
-            let dwn = dot(dw, n);
-            bond_moment = sub(
-                bond_moment,
-                add(
-                    scale(dw, h.viscous.bending_nm_s),
-                    scale(n, h.twist_minus_bend_damping * dwn),
-                ),
-            );
-        }
+        shear_total = sub(shear_total, scale(m.vs, h.viscous.shear_n_s_m[state]));
     }
     let force = add(scale(n, normal_total), shear_total);
     let (moment_lower, moment_upper) = if ROT {
         // The shear force acts at the contact point: −R n × F_s on both
         // balls; the bond moment acts +M̄ on the upper, −M̄ on the lower.
         let t = scale(cross(shear_total, n), h.r);
-        (sub(t, bond_moment), add(t, bond_moment))
+        (sub(t, bond.moment_nm), add(t, bond.moment_nm))
     } else {
         ([0.0; 3], [0.0; 3])
     };
@@ -396,8 +284,8 @@ fn slot_forces<const MODEL: u8, const ROT: bool, const VISC: bool>(
         moment_lower,
         moment_upper,
         elastic: elastic_mag,
-        friction,
-        crack,
+        friction: c.friction,
+        crack: bond.crack,
     }
 }
 
@@ -405,17 +293,17 @@ fn slot_forces<const MODEL: u8, const ROT: bool, const VISC: bool>(
 // Views
 
 /// A direction's slot arrays over a slot range.
-struct DirMut<'a> {
-    intact: &'a mut [bool],
-    contact_shear: &'a mut [V3],
-    bond_shear: &'a mut [V3],
-    bond_moment: &'a mut [V3],
-    locked_normal: &'a [f64],
-    locked_shear: &'a [V3],
-    locked_moment: &'a [V3],
-    force: &'a mut [V3],
-    moment_lower: &'a mut [V3],
-    moment_upper: &'a mut [V3],
+pub(crate) struct DirMut<'a> {
+    pub intact: &'a mut [bool],
+    pub contact_shear: &'a mut [V3],
+    pub bond_shear: &'a mut [V3],
+    pub bond_moment: &'a mut [V3],
+    pub locked_normal: &'a [f64],
+    pub locked_shear: &'a [V3],
+    pub locked_moment: &'a [V3],
+    pub force: &'a mut [V3],
+    pub moment_lower: &'a mut [V3],
+    pub moment_upper: &'a mut [V3],
 }
 
 impl<'a> DirMut<'a> {
@@ -493,13 +381,15 @@ impl<'a> DirMut<'a> {
     #[inline(always)]
     fn state(&mut self, s: usize) -> SlotState<'_> {
         SlotState {
-            intact: &mut self.intact[s],
             contact_shear: &mut self.contact_shear[s],
-            bond_shear: &mut self.bond_shear[s],
-            bond_moment: &mut self.bond_moment[s],
-            locked_normal: &self.locked_normal[s],
-            locked_shear: &self.locked_shear[s],
-            locked_moment: &self.locked_moment[s],
+            bond: BondSlot {
+                intact: &mut self.intact[s],
+                shear_n: &mut self.bond_shear[s],
+                moment_nm: &mut self.bond_moment[s],
+                locked_normal_n: &self.locked_normal[s],
+                locked_shear_n: &self.locked_shear[s],
+                locked_moment_nm: &self.locked_moment[s],
+            },
         }
     }
 
@@ -566,23 +456,23 @@ fn slot_break(d: usize, slot: usize, c: (CrackKind, f64, f64), ui: V3, uj: V3) -
 
 /// One direction's slots over a run, every array sliced to exactly the
 /// run's length (no bounds checks, no lengths kept live).
-struct Run<'a> {
-    ui: &'a [V3],
-    uj: &'a [V3],
-    vi: &'a [V3],
-    vj: &'a [V3],
-    wi: &'a [V3],
-    wj: &'a [V3],
-    slots: DirMut<'a>,
+pub(crate) struct Run<'a> {
+    pub ui: &'a [V3],
+    pub uj: &'a [V3],
+    pub vi: &'a [V3],
+    pub vj: &'a [V3],
+    pub wi: &'a [V3],
+    pub wj: &'a [V3],
+    pub slots: DirMut<'a>,
 }
 
 /// What a run adds up, in slot order, and where its breaks go.
-struct Acc<'a> {
-    d: usize,
+pub(crate) struct Acc<'a> {
+    pub d: usize,
     /// Slot id of the run's first slot.
     first: usize,
-    elastic: f64,
-    friction: u64,
+    pub elastic: f64,
+    pub friction: u64,
     breaks: &'a mut Vec<BreakEvent>,
 }
 
@@ -590,8 +480,8 @@ struct Acc<'a> {
 /// (upper = lower + `stride`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn dir_run<const MODEL: u8, const ROT: bool, const VISC: bool>(
-    h: &Hot,
+fn dir_run<B: BondLaw, const ROT: bool, const VISC: bool>(
+    h: &Hot<B>,
     d: usize,
     lo: usize,
     n: usize,
@@ -625,21 +515,21 @@ fn dir_run<const MODEL: u8, const ROT: bool, const VISC: bool>(
     #[allow(unused_mut)]
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
-    if MODEL == MODEL_PARALLEL
+    if B::LANES
         && ROT
         && let Some(lanes) = h.lanes
     {
-        done = simd::parallel_run::<VISC>(lanes, h, &mut run, &mut acc);
+        done = B::lanes::<VISC>(lanes, h, &mut run, &mut acc);
     }
-    scalar_range::<MODEL, ROT, VISC>(h, &mut run, &mut acc, done, n);
+    scalar_range::<B, ROT, VISC>(h, &mut run, &mut acc, done, n);
     sums.force_n[d] = acc.elastic;
     sums.friction = acc.friction;
 }
 
 /// Slots `from..to` of a run, one at a time.
 #[inline(always)]
-fn scalar_range<const MODEL: u8, const ROT: bool, const VISC: bool>(
-    h: &Hot,
+pub(crate) fn scalar_range<B: BondLaw, const ROT: bool, const VISC: bool>(
+    h: &Hot<B>,
     r: &mut Run<'_>,
     acc: &mut Acc<'_>,
     from: usize,
@@ -658,7 +548,7 @@ fn scalar_range<const MODEL: u8, const ROT: bool, const VISC: bool>(
         }
         for c in 0..m {
             let ix = start + c;
-            let o = slot_forces::<MODEL, ROT, VISC>(
+            let o = slot_forces::<B, ROT, VISC>(
                 h,
                 normal[c],
                 overlap[c],
@@ -681,8 +571,8 @@ fn scalar_range<const MODEL: u8, const ROT: bool, const VISC: bool>(
 }
 
 /// The fused pass over one slab.
-fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: bool>(
-    h: &Hot,
+fn run_slab<B: BondLaw, const ROT: bool, const VISC: bool, const LOCAL: bool>(
+    h: &Hot<B>,
     dims: [usize; 3],
     s: &mut Slab<'_>,
 ) {
@@ -704,7 +594,7 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
         // keep the 4-lane path busy); an x-run ends with its row.
         let first = lk * layer;
         for iy in 0..py {
-            dir_run::<MODEL, ROT, VISC>(
+            dir_run::<B, ROT, VISC>(
                 h,
                 0,
                 first + iy * px,
@@ -719,7 +609,7 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
                 &mut sums,
             );
         }
-        dir_run::<MODEL, ROT, VISC>(
+        dir_run::<B, ROT, VISC>(
             h,
             1,
             first,
@@ -734,7 +624,7 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
             &mut sums,
         );
         if z_here {
-            dir_run::<MODEL, ROT, VISC>(
+            dir_run::<B, ROT, VISC>(
                 h, 2, first, layer, layer, s.u, s.v, s.w, &mut s.z, breaks, base, &mut sums,
             );
         }
@@ -855,23 +745,23 @@ fn run_slab<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: boo
     }
 }
 
-fn run_slabs<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: bool>(
-    h: &Hot,
+fn run_slabs<B: BondLaw, const ROT: bool, const VISC: bool, const LOCAL: bool>(
+    h: &Hot<B>,
     dims: [usize; 3],
     starts: &[usize],
     mut s: Slab<'_>,
 ) {
     let slabs = starts.len() - 1;
     if slabs <= 1 {
-        run_slab::<MODEL, ROT, VISC, LOCAL>(h, dims, &mut s);
+        run_slab::<B, ROT, VISC, LOCAL>(h, dims, &mut s);
         return;
     }
     let mid = slabs / 2;
     let kb = starts[mid];
     let (a, b) = split_slab(s, kb, dims, mid);
     rayon::join(
-        || run_slabs::<MODEL, ROT, VISC, LOCAL>(h, dims, &starts[..=mid], a),
-        || run_slabs::<MODEL, ROT, VISC, LOCAL>(h, dims, &starts[mid..], b),
+        || run_slabs::<B, ROT, VISC, LOCAL>(h, dims, &starts[..=mid], a),
+        || run_slabs::<B, ROT, VISC, LOCAL>(h, dims, &starts[mid..], b),
     );
 }
 
@@ -936,8 +826,8 @@ fn split_slab<'a>(s: Slab<'a>, kb: usize, dims: [usize; 3], mid: usize) -> (Slab
 
 /// Evaluate the z-slots crossing the slab boundaries (layers `kb - 1`)
 /// before the slabs run; their layer sums get the z part.
-fn boundaries<const MODEL: u8, const ROT: bool, const VISC: bool>(
-    h: &Hot,
+fn boundaries<B: BondLaw, const ROT: bool, const VISC: bool>(
+    h: &Hot<B>,
     dims: [usize; 3],
     starts: &[usize],
     p: &Particles,
@@ -955,7 +845,7 @@ fn boundaries<const MODEL: u8, const ROT: bool, const VISC: bool>(
         for i in k * layer..kb * layer {
             let j = i + layer;
             let (ui, uj) = (p.displacement_m[i], p.displacement_m[j]);
-            let o = slot::<MODEL, ROT, VISC>(
+            let o = slot::<B, ROT, VISC>(
                 h,
                 2,
                 ui,
@@ -980,14 +870,15 @@ fn boundaries<const MODEL: u8, const ROT: bool, const VISC: bool>(
     }
 }
 
-fn step_generic<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL: bool>(
+fn step_generic<B: BondLaw, const ROT: bool, const VISC: bool, const LOCAL: bool>(
     k: &KernelParams,
+    bond: &B,
     particles: &mut Particles,
     bonds: &mut Bonds,
     scratch: &mut Scratch,
     measure: bool,
 ) {
-    let h = Hot::new(k, measure, scratch.simd, bonds.locked_in);
+    let h = Hot::new(k, bond, measure, scratch.simd, bonds.locked_in);
     let dims = k.dims;
     let Scratch {
         layers,
@@ -998,7 +889,7 @@ fn step_generic<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL:
     } = scratch;
     let nslabs = starts.len() - 1;
     let (slab_breaks, boundary_breaks) = breaks.split_at_mut(nslabs);
-    boundaries::<MODEL, ROT, VISC>(
+    boundaries::<B, ROT, VISC>(
         &h,
         dims,
         starts,
@@ -1026,7 +917,7 @@ fn step_generic<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL:
         layers,
         breaks: slab_breaks,
     };
-    run_slabs::<MODEL, ROT, VISC, LOCAL>(&h, dims, starts, slab);
+    run_slabs::<B, ROT, VISC, LOCAL>(&h, dims, starts, slab);
     // Merge the boundary layers' z part (the slab left it at zero).
     for &kb in &starts[1..nslabs] {
         let k = kb - 1;
@@ -1035,9 +926,9 @@ fn step_generic<const MODEL: u8, const ROT: bool, const VISC: bool, const LOCAL:
     }
 }
 
-/// One explicit step with the kernel instantiated for `fx`. With
-/// `measure`, the step also sums the force magnitudes of the convergence
-/// measure (otherwise those sums are zero).
+/// One explicit step with the kernel instantiated for the bond law and
+/// `fx`. With `measure`, the step also sums the force magnitudes of the
+/// convergence measure (otherwise those sums are zero).
 pub fn step(
     k: &KernelParams,
     fx: EffectSet,
@@ -1046,29 +937,52 @@ pub fn step(
     scratch: &mut Scratch,
     measure: bool,
 ) {
-    macro_rules! go {
-        ($m:expr, $r:expr, $v:expr, $l:expr) => {
-            step_generic::<$m, $r, $v, $l>(k, particles, bonds, scratch, measure)
-        };
-    }
-    macro_rules! by_model {
-        ($r:expr, $v:expr, $l:expr) => {
-            match fx.model {
-                MODEL_NONE => go!(MODEL_NONE, $r, $v, $l),
-                MODEL_CONTACT => go!(MODEL_CONTACT, $r, $v, $l),
-                _ => go!(MODEL_PARALLEL, $r, $v, $l),
-            }
-        };
-    }
-    match (fx.rotation, fx.viscous, fx.local) {
-        (false, false, false) => by_model!(false, false, false),
-        (false, false, true) => by_model!(false, false, true),
-        (false, true, false) => by_model!(false, true, false),
-        (false, true, true) => by_model!(false, true, true),
-        (true, false, false) => by_model!(true, false, false),
-        (true, false, true) => by_model!(true, false, true),
-        (true, true, false) => by_model!(true, true, false),
-        (true, true, true) => by_model!(true, true, true),
+    k.bond.with(Step {
+        k,
+        fx,
+        particles,
+        bonds,
+        scratch,
+        measure,
+    })
+}
+
+/// [`step`] for one bond law.
+struct Step<'a> {
+    k: &'a KernelParams,
+    fx: EffectSet,
+    particles: &'a mut Particles,
+    bonds: &'a mut Bonds,
+    scratch: &'a mut Scratch,
+    measure: bool,
+}
+
+impl WithLaw for Step<'_> {
+    type Out = ();
+    fn run<B: BondLaw>(self, bond: &B) {
+        let Step {
+            k,
+            fx,
+            particles,
+            bonds,
+            scratch,
+            measure,
+        } = self;
+        macro_rules! go {
+            ($r:expr, $v:expr, $l:expr) => {
+                step_generic::<B, $r, $v, $l>(k, bond, particles, bonds, scratch, measure)
+            };
+        }
+        match (fx.rotation, fx.viscous, fx.local) {
+            (false, false, false) => go!(false, false, false),
+            (false, false, true) => go!(false, false, true),
+            (false, true, false) => go!(false, true, false),
+            (false, true, true) => go!(false, true, true),
+            (true, false, false) => go!(true, false, false),
+            (true, false, true) => go!(true, false, true),
+            (true, true, false) => go!(true, true, false),
+            (true, true, true) => go!(true, true, true),
+        }
     }
 }
 

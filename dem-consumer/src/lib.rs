@@ -14,11 +14,11 @@
 //! bond that breaks ([`replay`]; a terminal shows a progress line,
 //! [`progress`]).
 //!
-//! Physics (Cundall & Strack; Potyondy & Cundall 2004): linear
-//! contacts with Coulomb friction ([`contact`]), contact bonds
-//! ([`contact_bond`]), parallel bonds with force and moment
-//! ([`parallel_bond`], made unloaded or in the saturated equilibrium:
-//! [`bond_creation`]), viscous and local damping ([`damping`]), a critical
+//! Physics (Cundall & Strack; Potyondy & Cundall 2004), one interaction
+//! law per file in [`law`]: linear contacts with Coulomb friction
+//! ([`law::contact`]), contact bonds ([`law::contact_bond`]), parallel
+//! bonds with force and moment ([`law::parallel_bond`], made unloaded or
+//! in the saturated equilibrium: [`bond_creation`]), viscous and local damping ([`damping`]), a critical
 //! time step that includes rotation and damping ([`timestep`]). Only the
 //! effects a material names run ([`effects`]). The aggregate is held
 //! against rigid-body motion, as the static engine holds it
@@ -30,30 +30,27 @@
 // (`cargo doc --document-private-items`); links to them are intended.
 #![allow(rustdoc::private_intra_doc_links)]
 
-pub mod balance;
+mod balance;
 pub mod bond_creation;
 pub mod cli;
-pub mod contact;
-pub mod contact_bond;
-pub mod crack;
-pub mod damping;
+mod damping;
 pub mod dem;
-pub mod effects;
-pub mod error;
+mod effects;
+mod error;
 pub mod frame;
 pub mod kernel;
-pub mod lattice;
+mod lattice;
+mod law;
 pub mod material;
-pub mod parallel_bond;
-pub mod progress;
+mod progress;
 pub mod relax;
-pub mod relaxation;
+mod relaxation;
 pub mod replay;
 pub mod rigid_body;
-pub mod state;
+mod state;
 pub mod static_relax;
-pub mod sweep;
-pub mod timestep;
+mod sweep;
+mod timestep;
 pub mod vec3;
 
 pub use dem::Dem;

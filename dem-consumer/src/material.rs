@@ -11,6 +11,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use crate::error::DemError;
+use crate::law::{Bond, BondKeys, LawInputs};
 
 /// A material file as written. Every table is `deny_unknown_fields`.
 #[derive(Debug, Clone, Deserialize)]
@@ -101,18 +102,6 @@ impl Default for DampingSpec {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum BondModelKind {
-    /// Unbonded frictional contacts only.
-    #[default]
-    None,
-    /// Contact bond: linear contact continued into tension (paper Table 4).
-    Contact,
-    /// Potyondy–Cundall parallel bond carrying force and moment (Table 1).
-    Parallel,
-}
-
 /// How the parallel bonds start (`bond.created`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -129,33 +118,33 @@ pub enum BondCreation {
     SaturatedEquilibrium,
 }
 
-/// Bond parameters. A flat table (not a tagged enum) so that a key that the
-/// chosen model does not use is named in a clear error.
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// Bond parameters: the law (`model`), how the bonds start, and the law's
+/// own keys, which the law reads and validates (`crate::law`). A flat
+/// table, so that a key the chosen law does not read is named in a clear
+/// error.
+#[derive(Debug, Clone, Deserialize)]
 pub struct BondSpec {
-    #[serde(default)]
-    pub model: BondModelKind,
+    /// The bond law's `bond.model` value (`crate::law::MODELS`).
+    #[serde(default = "default_bond_model")]
+    pub model: String,
     #[serde(default)]
     pub created: BondCreation,
-    // Parallel bond.
-    pub normal_stiffness_n_m3: Option<f64>,
-    pub shear_stiffness_n_m3: Option<f64>,
-    /// Sets both normal and shear stiffness.
-    pub stiffness_n_m3: Option<f64>,
-    pub normal_strength_pa: Option<f64>,
-    pub shear_strength_pa: Option<f64>,
-    /// Sets both σ̄_c and τ̄_c.
-    pub strength_pa: Option<f64>,
-    /// Bond radius λ as a fraction of the particle radius.
-    pub radius_ratio: Option<f64>,
-    // Contact bond.
-    pub normal_strength_n: Option<f64>,
-    pub shear_strength_n: Option<f64>,
-    /// Sets both F_n,max and F_s,max.
-    pub strength_n: Option<f64>,
-    /// Both strengths as a multiple of the recording's capillary force scale `f`.
-    pub strength_over_force_scale: Option<f64>,
+    #[serde(flatten)]
+    pub keys: toml::Table,
+}
+
+fn default_bond_model() -> String {
+    "none".into()
+}
+
+impl Default for BondSpec {
+    fn default() -> Self {
+        Self {
+            model: default_bond_model(),
+            created: BondCreation::default(),
+            keys: toml::Table::new(),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
@@ -243,29 +232,6 @@ pub struct EffectsSpec {
     pub rotation: Option<bool>,
 }
 
-/// Bond model with its parameters resolved to absolute SI values.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum BondModel {
-    None,
-    Contact {
-        normal_strength_n: f64,
-        shear_strength_n: f64,
-    },
-    Parallel {
-        normal_stiffness_n_m3: f64,
-        shear_stiffness_n_m3: f64,
-        normal_strength_pa: f64,
-        shear_strength_pa: f64,
-        radius_ratio: f64,
-    },
-}
-
-impl BondModel {
-    pub fn carries_moments(&self) -> bool {
-        matches!(self, BondModel::Parallel { .. })
-    }
-}
-
 /// A validated material set, resolved against a recording header.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Material {
@@ -278,7 +244,8 @@ pub struct Material {
     pub damping_kind: DampingKind,
     pub damping_ratio: f64,
     pub local_damping: f64,
-    pub bond: BondModel,
+    /// The bond law with its parameters (SI).
+    pub bond: Bond,
     pub bond_created: BondCreation,
     pub rotation: bool,
     pub tolerance: f64,
@@ -400,13 +367,29 @@ impl MaterialSource {
     }
 
     pub fn file(&self) -> Result<MaterialFile, DemError> {
-        self.table
+        let f: MaterialFile = self
+            .table
             .clone()
             .try_into()
             .map_err(|e: toml::de::Error| DemError::Material {
                 path: self.path.clone(),
                 reason: e.to_string().trim().to_string(),
-            })
+            })?;
+        let err = |reason: String| DemError::Material {
+            path: self.path.clone(),
+            reason,
+        };
+        if !crate::law::MODELS.contains(&f.bond.model.as_str()) {
+            return Err(err(format!(
+                "bond.model = {:?} is not a bond law; one of {}",
+                f.bond.model,
+                crate::law::MODELS.join(", ")
+            )));
+        }
+        for key in f.bond.keys.keys() {
+            crate::law::known_bond_key(key).map_err(err)?;
+        }
+        Ok(f)
     }
 
     /// Checks every value that does not depend on a recording (all but the
@@ -457,31 +440,6 @@ fn non_negative(path: &str, key: &str, v: f64) -> Result<f64, DemError> {
     }
 }
 
-/// One of a "both" key and a pair of specific keys.
-fn pair(
-    path: &str,
-    both: (&str, Option<f64>),
-    normal: (&str, Option<f64>),
-    shear: (&str, Option<f64>),
-) -> Result<(f64, f64), DemError> {
-    let err = |reason: String| DemError::Material {
-        path: path.into(),
-        reason,
-    };
-    match (both.1, normal.1, shear.1) {
-        (Some(b), None, None) => Ok((b, b)),
-        (None, Some(n), Some(s)) => Ok((n, s)),
-        (Some(_), _, _) => Err(err(format!(
-            "bond.{} and bond.{}/{} are exclusive",
-            both.0, normal.0, shear.0
-        ))),
-        _ => Err(err(format!(
-            "give bond.{} or both bond.{} and bond.{}",
-            both.0, normal.0, shear.0
-        ))),
-    }
-}
-
 fn resolve(
     f: &MaterialFile,
     name: &str,
@@ -525,96 +483,15 @@ fn resolve(
         )));
     }
     let b = &f.bond;
-    let parallel_keys = [
-        ("normal_stiffness_n_m3", b.normal_stiffness_n_m3),
-        ("shear_stiffness_n_m3", b.shear_stiffness_n_m3),
-        ("stiffness_n_m3", b.stiffness_n_m3),
-        ("normal_strength_pa", b.normal_strength_pa),
-        ("shear_strength_pa", b.shear_strength_pa),
-        ("strength_pa", b.strength_pa),
-        ("radius_ratio", b.radius_ratio),
-    ];
-    let contact_keys = [
-        ("normal_strength_n", b.normal_strength_n),
-        ("shear_strength_n", b.shear_strength_n),
-        ("strength_n", b.strength_n),
-        ("strength_over_force_scale", b.strength_over_force_scale),
-    ];
-    let unused = |keys: &[(&str, Option<f64>)], model: &str| -> Result<(), DemError> {
-        if let Some((k, _)) = keys.iter().find(|(_, v)| v.is_some()) {
-            return Err(err(format!("bond.{k} is not used by bond model {model}")));
-        }
-        Ok(())
-    };
-    let bond = match b.model {
-        BondModelKind::None => {
-            unused(&parallel_keys, "none")?;
-            unused(&contact_keys, "none")?;
-            BondModel::None
-        }
-        BondModelKind::Contact => {
-            unused(&parallel_keys, "contact")?;
-            let (n, s) = match (b.strength_over_force_scale, b.strength_n) {
-                (Some(_), Some(_)) => {
-                    return Err(err(
-                        "bond.strength_over_force_scale and bond.strength_n are exclusive".into(),
-                    ));
-                }
-                (Some(x), None)
-                    if b.normal_strength_n.is_none() && b.shear_strength_n.is_none() =>
-                {
-                    let x = positive(path, "bond.strength_over_force_scale", x)?;
-                    let f = positive(path, "recording force_scale_n", force_scale_n)?;
-                    (x * f, x * f)
-                }
-                (Some(_), None) => {
-                    return Err(err(
-                        "bond.strength_over_force_scale and bond.normal_strength_n/shear_strength_n are exclusive".into(),
-                    ));
-                }
-                _ => pair(
-                    path,
-                    ("strength_n", b.strength_n),
-                    ("normal_strength_n", b.normal_strength_n),
-                    ("shear_strength_n", b.shear_strength_n),
-                )?,
-            };
-            BondModel::Contact {
-                normal_strength_n: positive(path, "bond normal strength", n)?,
-                shear_strength_n: positive(path, "bond shear strength", s)?,
-            }
-        }
-        BondModelKind::Parallel => {
-            unused(&contact_keys, "parallel")?;
-            let (kn, ks) = pair(
-                path,
-                ("stiffness_n_m3", b.stiffness_n_m3),
-                ("normal_stiffness_n_m3", b.normal_stiffness_n_m3),
-                ("shear_stiffness_n_m3", b.shear_stiffness_n_m3),
-            )?;
-            let (sn, ss) = pair(
-                path,
-                ("strength_pa", b.strength_pa),
-                ("normal_strength_pa", b.normal_strength_pa),
-                ("shear_strength_pa", b.shear_strength_pa),
-            )?;
-            let lambda = b
-                .radius_ratio
-                .ok_or_else(|| err("bond.radius_ratio is required for parallel bonds".into()))?;
-            if !(lambda > 0.0 && lambda <= 1.0) {
-                return Err(err(format!(
-                    "bond.radius_ratio = {lambda} must be in (0, 1]"
-                )));
-            }
-            BondModel::Parallel {
-                normal_stiffness_n_m3: non_negative(path, "bond normal stiffness", kn)?,
-                shear_stiffness_n_m3: non_negative(path, "bond shear stiffness", ks)?,
-                normal_strength_pa: positive(path, "bond normal strength", sn)?,
-                shear_strength_pa: positive(path, "bond shear strength", ss)?,
-                radius_ratio: lambda,
-            }
-        }
-    };
+    let bond = Bond::from_keys(
+        &b.model,
+        &BondKeys { table: &b.keys },
+        &LawInputs {
+            particle_radius_m: header_radius_m,
+            force_scale_n,
+        },
+    )
+    .map_err(err)?;
     if b.created == BondCreation::SaturatedEquilibrium && !bond.carries_moments() {
         return Err(err(
             "bond.created = \"saturated_equilibrium\" needs bond.model = \"parallel\" \
@@ -691,13 +568,16 @@ mod tests {
         assert!(m.rotation);
         assert_eq!(
             m.bond,
-            BondModel::Parallel {
-                normal_stiffness_n_m3: 8e14,
-                shear_stiffness_n_m3: 8e14,
-                normal_strength_pa: 1.6e4,
-                shear_strength_pa: 1.6e4,
-                radius_ratio: 0.5858
-            }
+            // black_box: `powi` folded at compile time can differ from the
+            // run-time one in the last bit.
+            Bond::Parallel(crate::law::parallel_bond::ParallelBond::new(
+                std::hint::black_box(250e-9),
+                0.5858,
+                8e14,
+                8e14,
+                1.6e4,
+                1.6e4
+            ))
         );
         assert_eq!(m.max_steps, 500);
         // Table 4: strength = 2 × the recording's force scale.
@@ -706,13 +586,12 @@ mod tests {
             .resolve(250e-9, 3e-7)
             .unwrap();
         assert!(!g.rotation);
-        assert_eq!(
-            g.bond,
-            BondModel::Contact {
-                normal_strength_n: 6e-7,
-                shear_strength_n: 6e-7
+        match g.bond {
+            Bond::Contact(cb) => {
+                assert_eq!((cb.normal_strength_n, cb.shear_strength_n), (6e-7, 6e-7))
             }
-        );
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]
@@ -751,14 +630,8 @@ mod tests {
         s.set("relaxation.max_steps=1000").unwrap();
         s.set("damping.kind=both").unwrap();
         let m = s.resolve(250e-9, 1.0).unwrap();
-        match m.bond {
-            BondModel::Parallel {
-                normal_strength_pa,
-                shear_strength_pa,
-                ..
-            } => assert_eq!((normal_strength_pa, shear_strength_pa), (4e3, 4e3)),
-            _ => panic!(),
-        }
+        let pb = m.bond.parallel().expect("a parallel bond");
+        assert_eq!((pb.normal_strength_pa, pb.shear_strength_pa), (4e3, 4e3));
         assert_eq!(m.max_steps, 1000);
         assert_eq!(m.damping_kind, DampingKind::Both);
     }

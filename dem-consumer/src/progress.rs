@@ -62,7 +62,8 @@ impl ProgressSink {
     }
 
     /// Position of the bar (thousandths of the drying) and its text.
-    pub fn state(&self) -> (u64, String) {
+    #[cfg(test)]
+    fn state(&self) -> (u64, String) {
         (self.bar.position(), self.bar.message())
     }
 }

@@ -9,9 +9,9 @@ use protocol::Balance;
 
 use crate::dem::Dem;
 use crate::kernel::BreakEvent;
+use crate::law::parallel_bond::BondLoad;
 use crate::material::{EngineKind, Material};
-use crate::parallel_bond::BondLoad;
-use crate::static_relax::{StaticError, StaticRelaxation, StaticSettings};
+use crate::static_relax::{StaticRelaxation, StaticSettings};
 use crate::vec3::{V3, add, scale, sub};
 
 pub use crate::balance::unbalanced_ratio;
@@ -140,6 +140,7 @@ impl Relaxation for DynamicRelaxation {
             max_displacement_m: dem.max_displacement_m(),
             bonds_broken: broken,
             interrupted,
+            failure: None,
         }
     }
 }
@@ -175,15 +176,6 @@ impl Engine {
         }
     }
 
-    /// Why the last frame could not be relaxed at all (a failed
-    /// factorisation of the static engine), if so.
-    pub fn failure(&self) -> Option<&StaticError> {
-        match self {
-            Engine::Dynamic(_) => None,
-            Engine::Static(e) => e.last_error.as_ref(),
-        }
-    }
-
     /// The force and moment the intact parallel bond of slot `p` of
     /// direction `d` carries in this engine's state, with the normal it
     /// acts along (`None` without one).
@@ -199,7 +191,7 @@ impl Engine {
     /// was made ([`crate::bond_creation`]).
     pub fn counted_bond_stresses_pa(&self, dem: &Dem, d: usize, p: usize) -> Option<(f64, f64)> {
         let (load, n) = self.bond_load(dem, d, p)?;
-        let pb = dem.params.parallel?;
+        let pb = dem.params.bond.parallel()?;
         Some(pb.stresses_of(&load.since(&dem.locked_load(d, p)), n))
     }
 

@@ -6,10 +6,11 @@
 use protocol::Balance;
 
 use crate::dem::Dem;
+use crate::error::StaticError;
 use crate::kernel::BreakEvent;
 
 /// What relaxing one frame achieved.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RelaxOutcome {
     pub steps: u64,
     /// The engine's distance from equilibrium (its own measure).
@@ -22,6 +23,9 @@ pub struct RelaxOutcome {
     /// passes SIGINT/SIGTERM): the state is whatever the engine had
     /// reached, and the replay stops after reporting it.
     pub interrupted: bool,
+    /// Why the frame could not be relaxed at all (a failed factorisation
+    /// of the static engine), if so.
+    pub failure: Option<StaticError>,
 }
 
 /// A way of bringing the model to equilibrium under its current external

@@ -24,7 +24,7 @@ use crate::dem::Dem;
 use crate::error::DemError;
 use crate::frame::{apply, lattice_from_header};
 use crate::kernel::BreakEvent;
-use crate::material::{BondCreation, BondModel, EngineKind, MaterialSource};
+use crate::material::{BondCreation, EngineKind, MaterialSource};
 use crate::relax::{Engine, Relaxation, StopRequest};
 
 /// Status of a run that processed its whole input.
@@ -312,7 +312,7 @@ impl Running {
             && self.dem.material.bond_created == BondCreation::SaturatedEquilibrium
         {
             let made = create_in_saturated_equilibrium(&mut self.dem, &mut self.engine);
-            if !made.converged && !made.interrupted && self.engine.failure().is_none() {
+            if !made.converged && !made.interrupted && made.failure.is_none() {
                 return Err(DemError::BadFrame {
                     frame: f.seq,
                     reason: format!(
@@ -332,7 +332,7 @@ impl Running {
         if let Some(e) = write_error {
             return Err(e.into());
         }
-        if let Some(reason) = self.engine.failure() {
+        if let Some(reason) = &out.failure {
             return Err(DemError::BadFrame {
                 frame: f.seq,
                 reason: format!("{} engine could not relax it: {reason}", self.engine.name()),
@@ -415,7 +415,7 @@ pub fn snapshot_of(dem: &Dem, frame_seq: u64, time_s: f64) -> ContactForceSnapsh
     let mut normal = Vec::with_capacity(nb);
     let mut shear = Vec::with_capacity(nb);
     let mut broken = Vec::with_capacity(nb);
-    let bonded = !matches!(dem.material.bond, BondModel::None);
+    let bonded = dem.material.bond.bonds();
     for id in 0..nb as u32 {
         let (d, p) = l.bond_slot(id).expect("dense bond ids");
         let (f_n, f_s) = dem.bond_force_components(d, p);

@@ -71,8 +71,8 @@
 //! id: mirror bonds of the symmetric lattice are otherwise picked by
 //! round-off), the state is re-solved, and so on until no bond is over
 //! its strength. `step_in_frame` of a break is its order in the frame (0,
-//! 1, …). Stresses and crack kinds use the same functions as the dynamic
-//! engine ([`ParallelBond::check`], [`ContactBond::crack`]).
+//! 1, …). Stresses and crack kinds are the bond law's own, the ones the
+//! dynamic engine uses ([`BondLaw::ratios`], [`BondLaw::crack`]).
 //!
 //! **Linear solves** ([`pcg`], [`factor`]). The sparsity pattern (every
 //! lattice pair, 6×6 blocks) is fixed: one symbolic analysis (AMD). One
@@ -120,14 +120,14 @@ mod stiffness;
 
 use protocol::Balance;
 
+pub use crate::error::{FactorError, StaticError};
 use factor::Factor;
-pub use factor::FactorError;
 
-use crate::contact_bond::ContactBond;
 use crate::dem::Dem;
-use crate::kernel::{BreakEvent, MODEL_CONTACT, MODEL_PARALLEL};
+use crate::kernel::BreakEvent;
 use crate::lattice::{AXES, Lattice};
-use crate::parallel_bond::{BondLoad, ParallelBond};
+use crate::law::parallel_bond::BondLoad;
+use crate::law::{BondLaw, PairLoad, WithLaw};
 use crate::relaxation::{RelaxOutcome, Relaxation, StopRequest};
 use crate::timestep::{self, M12};
 use crate::vec3::{V3, add, cross, dot, norm, scale, sub};
@@ -261,14 +261,22 @@ pub struct StaticCounters {
 
 /// The static engine: settings plus the solver state, built at the first
 /// frame (it needs the lattice).
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct StaticRelaxation {
     pub settings: StaticSettings,
-    state: Option<Box<Solver>>,
-    /// Why the last frame could not be solved, if it could not.
-    pub last_error: Option<StaticError>,
+    state: Option<Box<dyn FrameSolver>>,
     /// Looked at before every Tresca round.
     pub stop: StopRequest,
+}
+
+impl Clone for StaticRelaxation {
+    fn clone(&self) -> Self {
+        Self {
+            settings: self.settings,
+            state: self.state.as_ref().map(|s| s.clone_box()),
+            stop: self.stop,
+        }
+    }
 }
 
 impl PartialEq for StaticRelaxation {
@@ -283,7 +291,6 @@ impl StaticRelaxation {
         Self {
             settings,
             state: None,
-            last_error: None,
             stop: StopRequest::NEVER,
         }
     }
@@ -291,7 +298,7 @@ impl StaticRelaxation {
     pub fn counters(&self) -> StaticCounters {
         self.state
             .as_ref()
-            .map_or_else(Default::default, |s| s.counters)
+            .map_or_else(Default::default, |s| s.counters())
     }
 
     /// The counters as run-summary effects (work = count; time where one
@@ -324,41 +331,58 @@ impl StaticRelaxation {
 
     /// Stored entries of the Cholesky factor (0 before the first frame).
     pub fn factor_entries(&self) -> usize {
-        self.state
-            .as_ref()
-            .and_then(|s| s.factor.as_ref())
-            .map_or(0, Factor::len)
+        self.state.as_ref().map_or(0, |s| s.factor_entries())
     }
 
-    /// The force and moment the intact parallel bond of pair `(d, p)`
-    /// carries in the current state, with the normal it acts along (`None`
-    /// without one, or before the first frame).
+    /// The force and moment the intact bond of pair `(d, p)` carries with
+    /// its own springs in the current state, with the normal it acts along
+    /// (`None` without one, or before the first frame).
     pub fn bond_load(&self, dem: &Dem, d: usize, p: usize) -> Option<(BondLoad, V3)> {
-        let s = self.state.as_ref()?;
-        s.pb?;
-        if !dem.bonds.dirs[d].intact[p] {
-            return None;
-        }
-        Some((s.pair_forces(dem, d, p).bond_load(), AXES[d]))
+        self.state.as_ref()?.bond_load(dem, d, p)
     }
 
     /// Whether the contact of pair `(d, p)` is closed after the last frame.
     pub fn contact_closed(&self, d: usize, p: usize) -> Option<bool> {
-        self.state.as_ref().map(|s| s.pairs[d].closed[p])
+        self.state.as_ref().map(|s| s.contact_closed(d, p))
     }
 
     /// Net generalised force on every particle (force \[N\], moment [N m])
     /// of the current state: `F_ext + Σ pair forces`.
     pub fn particle_imbalance(&self, dem: &Dem) -> Option<Vec<(V3, V3)>> {
-        let s = self.state.as_ref()?;
-        let mut r = vec![0.0; 6 * dem.lattice.particle_count];
-        s.net_forces(dem, &mut r);
-        let rr = dem.lattice.radius_m;
-        Some(
-            r.chunks_exact(6)
-                .map(|c| ([c[0], c[1], c[2]], [c[3] * rr, c[4] * rr, c[5] * rr]))
-                .collect(),
-        )
+        self.state.as_ref().map(|s| s.particle_imbalance(dem))
+    }
+}
+
+/// The frame-level interface of a solver for one bond law (the engine
+/// keeps one per material, built at its first frame).
+trait FrameSolver: std::fmt::Debug + Send {
+    /// Built for this lattice and bond law.
+    fn fits(&self, dem: &Dem) -> bool;
+    fn counters(&self) -> StaticCounters;
+    fn factor_entries(&self) -> usize;
+    fn bond_load(&self, dem: &Dem, d: usize, p: usize) -> Option<(BondLoad, V3)>;
+    fn contact_closed(&self, d: usize, p: usize) -> bool;
+    fn particle_imbalance(&self, dem: &Dem) -> Vec<(V3, V3)>;
+    fn relax(
+        &mut self,
+        settings: &StaticSettings,
+        stop: &StopRequest,
+        dem: &mut Dem,
+        on_break: &mut dyn FnMut(u32, &BreakEvent, u64),
+    ) -> RelaxOutcome;
+    fn clone_box(&self) -> Box<dyn FrameSolver>;
+}
+
+/// Builds the solver for the material's bond law.
+struct NewSolver<'a> {
+    dem: &'a Dem,
+    settings: &'a StaticSettings,
+}
+
+impl WithLaw for NewSolver<'_> {
+    type Out = Result<Box<dyn FrameSolver>, StaticError>;
+    fn run<B: BondLaw>(self, law: &B) -> Self::Out {
+        Ok(Box::new(Solver::new(self.dem, *law, self.settings)?))
     }
 }
 
@@ -432,15 +456,15 @@ struct Cluster {
 }
 
 #[derive(Debug, Clone)]
-struct Solver {
+struct Solver<B: BondLaw> {
     lattice: Lattice,
     n: usize,
     rotation: bool,
     kn: f64,
     ks: f64,
     mu: f64,
-    pb: Option<ParallelBond>,
-    cb: Option<ContactBond>,
+    /// The bond law (its strengths refreshed every frame).
+    bond: B,
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
     values: Vec<f64>,
@@ -539,32 +563,12 @@ fn solve3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     Some(inv)
 }
 
-/// Why a frame could not be solved at all (as opposed to not converging).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum StaticError {
-    /// The sparse Cholesky factor of the stiffness could not be made.
-    #[error("{0}")]
-    Factor(#[from] factor::FactorError),
-    /// Part of the aggregate slid away: the frame has no quasi-static
-    /// answer in this model.
-    #[error(
-        "no quasi-static equilibrium: particle {particle} slid {slid_m:.3e} m, more than \
-         {RUNAWAY_RADII} radii of {radius_m:.3e} m (part of the aggregate is loaded past what \
-         its bonds and friction hold); the dynamic engine follows such runaway loads"
-    )]
-    Runaway {
-        particle: usize,
-        slid_m: f64,
-        radius_m: f64,
-    },
-}
-
 fn mat_vec(m: &[[f64; 3]; 3], v: V3) -> V3 {
     [dot(m[0], v), dot(m[1], v), dot(m[2], v)]
 }
 
-impl Solver {
-    fn new(dem: &Dem, settings: &StaticSettings) -> Result<Self, StaticError> {
+impl<B: BondLaw> Solver<B> {
+    fn new(dem: &Dem, bond: B, settings: &StaticSettings) -> Result<Self, StaticError> {
         let l = &dem.lattice;
         let n = l.particle_count;
         let ndof = 6 * n;
@@ -609,16 +613,7 @@ impl Solver {
             kn: p.contact.normal_stiffness_n_m,
             ks: p.contact.shear_stiffness_n_m,
             mu: p.contact.friction,
-            pb: if dem.effect_set.model == MODEL_PARALLEL {
-                p.parallel
-            } else {
-                None
-            },
-            cb: if dem.effect_set.model == MODEL_CONTACT {
-                p.contact_bond
-            } else {
-                None
-            },
+            bond,
             values: vec![0.0; row_idx.len()],
             col_ptr,
             row_idx,
@@ -688,7 +683,7 @@ impl Solver {
     fn refactor(&mut self, dem: &Dem) -> Result<(), StaticError> {
         self.assemble(dem);
         let t = std::time::Instant::now();
-        let factor = self.factor.as_mut().ok_or(factor::FactorError::Missing)?;
+        let factor = self.factor.as_mut().ok_or(FactorError::Missing)?;
         let res = factor.factorise(&self.col_ptr, &self.row_idx, &self.values);
         self.counters.factor_time_s += t.elapsed().as_secs_f64();
         self.counters.factorisations += 1;
@@ -758,7 +753,7 @@ impl Solver {
             overlap,
             ..Default::default()
         };
-        let cb_holds = self.cb.is_some() && intact;
+        let cb_holds = B::GRIPS_CONTACT && intact;
         // A contact bond also holds tension; a bare contact only pushes.
         let squeeze = if cb_holds { overlap } else { overlap.max(0.0) };
         f.contact_normal = self.kn * squeeze;
@@ -777,23 +772,12 @@ impl Solver {
                 f.energy += (lim * tn - 0.5 * lim * lim) / self.ks;
             }
         }
-        if code & CODE_BOND != 0
-            && let Some(pb) = self.pb
-        {
-            f.bond_normal = pb.normal_n_m * overlap;
-            f.bond_shear = scale(ds, -pb.shear_n_m);
-            f.energy += 0.5 * (pb.normal_n_m * overlap * overlap + pb.shear_n_m * dot(ds, ds));
-            if self.rotation {
-                let phi = sub(self.theta[q], self.theta[p]);
-                let pn = phi[d];
-                let mut ps = phi;
-                ps[d] = 0.0;
-                f.bond_moment = scale(
-                    add(scale(e, pb.twisting_nm * pn), scale(ps, pb.bending_nm)),
-                    -1.0,
-                );
-                f.energy += 0.5 * (pb.twisting_nm * pn * pn + pb.bending_nm * dot(ps, ps));
-            }
+        if code & CODE_BOND != 0 {
+            let phi = self.rotation.then(|| sub(self.theta[q], self.theta[p]));
+            let l = self.bond.static_load(d, overlap, ds, phi, &mut f.energy);
+            f.bond_normal = l.normal_n;
+            f.bond_shear = l.shear_n;
+            f.bond_moment = l.moment_nm;
         }
         let shear = add(f.contact_shear, f.bond_shear);
         f.force = add(scale(e, f.contact_normal + f.bond_normal), shear);
@@ -1082,13 +1066,7 @@ impl Solver {
             if !dem.bonds.dirs[d].intact[p] {
                 continue;
             }
-            let f = self.pair_forces(dem, d, p);
-            let (normal, shear) = if let Some(pb) = self.pb {
-                let (s, t) = pb.stresses_of(&f.counted(dem, d, p), AXES[d]);
-                pb.ratios(s, t)
-            } else if let Some(cb) = self.cb {
-                cb.ratios(-f.contact_normal, norm(f.contact_shear))
-            } else {
+            let Some((normal, shear)) = self.bond.ratios(&self.pair_load(dem, d, p)) else {
                 continue;
             };
             let ratio = normal.max(shear);
@@ -1106,26 +1084,7 @@ impl Solver {
     /// The crack of bond `(d, p)` in the current state, computed by the
     /// dynamic engine's functions.
     fn crack(&self, dem: &Dem, d: usize, p: usize) -> Option<BreakEvent> {
-        let f = self.pair_forces(dem, d, p);
-        let c = if let Some(pb) = self.pb {
-            let e = AXES[d];
-            let l = f.counted(dem, d, p);
-            let m_n = dot(l.moment_nm, e);
-            let ms_sq = dot(l.moment_nm, l.moment_nm) - m_n * m_n;
-            // The kernel's check; its squared comparison can disagree with
-            // the ranking's ratio ≥ 1 by round-off, then the plain stresses decide.
-            pb.check(l.normal_n, dot(l.shear_n, l.shear_n), m_n, ms_sq)
-                .or_else(|| {
-                    let (sg, tu) = pb.stresses_of(&l, e);
-                    pb.crack(sg, tu).map(|k| (k, sg, tu))
-                })
-        } else if let Some(cb) = self.cb {
-            let shear = norm(f.contact_shear);
-            cb.crack(-f.contact_normal, shear)
-                .map(|k| (k, -f.contact_normal / cb.area_m2, shear / cb.area_m2))
-        } else {
-            None
-        }?;
+        let c = self.bond.crack(&self.pair_load(dem, d, p))?;
         let q = p + self.lattice.strides[d];
         let u = &dem.particles.displacement_m;
         Some(BreakEvent {
@@ -1136,6 +1095,17 @@ impl Solver {
             shear_stress_pa: c.2,
             mean_displacement_m: scale(add(u[p], u[q]), 0.5),
         })
+    }
+
+    /// The load of pair `(d, p)` the bond law ranks and checks.
+    fn pair_load(&self, dem: &Dem, d: usize, p: usize) -> PairLoad {
+        let f = self.pair_forces(dem, d, p);
+        PairLoad {
+            contact_normal_n: f.contact_normal,
+            contact_shear_n: f.contact_shear,
+            bond: f.counted(dem, d, p),
+            n: AXES[d],
+        }
     }
 
     fn relative_residual(&mut self, dem: &Dem) -> f64 {
@@ -1183,16 +1153,13 @@ fn runaway(dem: &Dem, radius: f64) -> Result<(), StaticError> {
     let (p, u) = dem.farthest_particle();
     if u > RUNAWAY_RADII * radius {
         return Err(StaticError::Runaway {
+            limit_radii: RUNAWAY_RADII,
             particle: p,
             slid_m: u,
             radius_m: radius,
         });
     }
     Ok(())
-}
-
-fn lattice_matches(s: &Solver, l: &Lattice) -> bool {
-    s.lattice == *l
 }
 
 impl Relaxation for StaticRelaxation {
@@ -1205,36 +1172,89 @@ impl Relaxation for StaticRelaxation {
         dem: &mut Dem,
         on_break: &mut dyn FnMut(u32, &BreakEvent, u64),
     ) -> RelaxOutcome {
-        self.last_error = None;
-        let failed = |dem: &Dem| RelaxOutcome {
-            steps: 0,
-            balance: Balance::Residual(f64::INFINITY),
-            converged: false,
-            kinetic_energy_j: 0.0,
-            max_displacement_m: dem.max_displacement_m(),
-            bonds_broken: 0,
-            interrupted: false,
-        };
-        if !self
-            .state
-            .as_ref()
-            .is_some_and(|s| lattice_matches(s, &dem.lattice))
-        {
-            match Solver::new(dem, &self.settings) {
-                Ok(s) => self.state = Some(Box::new(s)),
+        if !self.state.as_ref().is_some_and(|s| s.fits(dem)) {
+            match dem.params.bond.with(NewSolver {
+                dem,
+                settings: &self.settings,
+            }) {
+                Ok(s) => self.state = Some(s),
                 Err(e) => {
-                    self.last_error = Some(e);
-                    return failed(dem);
+                    let mut out = failed_outcome(dem);
+                    out.failure = Some(e);
+                    return out;
                 }
             }
         }
         let Some(s) = self.state.as_mut() else {
-            return failed(dem);
+            return failed_outcome(dem);
         };
+        s.relax(&self.settings, &self.stop, dem, on_break)
+    }
+}
+
+/// The outcome of a frame that could not be solved.
+fn failed_outcome(dem: &Dem) -> RelaxOutcome {
+    RelaxOutcome {
+        steps: 0,
+        balance: Balance::Residual(f64::INFINITY),
+        converged: false,
+        kinetic_energy_j: 0.0,
+        max_displacement_m: dem.max_displacement_m(),
+        bonds_broken: 0,
+        interrupted: false,
+        failure: None,
+    }
+}
+
+impl<B: BondLaw> FrameSolver for Solver<B> {
+    fn fits(&self, dem: &Dem) -> bool {
+        self.lattice == dem.lattice && B::of(&dem.params.bond).is_some()
+    }
+
+    fn counters(&self) -> StaticCounters {
+        self.counters
+    }
+
+    fn factor_entries(&self) -> usize {
+        self.factor.as_ref().map_or(0, Factor::len)
+    }
+
+    fn bond_load(&self, dem: &Dem, d: usize, p: usize) -> Option<(BondLoad, V3)> {
+        if !B::ADDS_SPRINGS || !dem.bonds.dirs[d].intact[p] {
+            return None;
+        }
+        Some((self.pair_forces(dem, d, p).bond_load(), AXES[d]))
+    }
+
+    fn contact_closed(&self, d: usize, p: usize) -> bool {
+        self.pairs[d].closed[p]
+    }
+
+    fn particle_imbalance(&self, dem: &Dem) -> Vec<(V3, V3)> {
+        let mut r = vec![0.0; 6 * dem.lattice.particle_count];
+        self.net_forces(dem, &mut r);
+        let rr = dem.lattice.radius_m;
+        r.chunks_exact(6)
+            .map(|c| ([c[0], c[1], c[2]], [c[3] * rr, c[4] * rr, c[5] * rr]))
+            .collect()
+    }
+
+    fn clone_box(&self) -> Box<dyn FrameSolver> {
+        Box::new(self.clone())
+    }
+
+    fn relax(
+        &mut self,
+        settings: &StaticSettings,
+        stop: &StopRequest,
+        dem: &mut Dem,
+        on_break: &mut dyn FnMut(u32, &BreakEvent, u64),
+    ) -> RelaxOutcome {
+        let s = self;
         // The strengths can change between frames (bonds are made with
         // unbreakable strengths; see `crate::bond_creation`).
-        if s.pb.is_some() {
-            s.pb = dem.params.parallel;
+        if let Some(b) = B::of(&dem.params.bond) {
+            s.bond = *b;
         }
         for p in 0..s.n {
             s.held_u[p] = dem.particles.inverse_mass_kg[p] == 0.0;
@@ -1260,10 +1280,11 @@ impl Relaxation for StaticRelaxation {
         let mut broken = 0u32;
         let mut settled;
         let mut interrupted = false;
+        let mut failure = None;
         // Inexact outer iteration: a Tresca solve whose limits are about to
         // move by Δ need only be solved to a fraction of Δ; the last one,
         // which decides `settled`, is solved to the tight tolerance.
-        let forcing = self.settings.outer_forcing;
+        let forcing = settings.outer_forcing;
         let first_loose = if s.mu > 0.0 && forcing > 0.0 {
             f64::INFINITY
         } else {
@@ -1274,16 +1295,16 @@ impl Relaxation for StaticRelaxation {
             // A break makes the slip-limit map a different one.
             s.anderson.reset();
             let mut loose = first_loose;
-            for _ in 0..self.settings.max_limit_iterations.max(1) {
-                if self.stop.requested() {
+            for _ in 0..settings.max_limit_iterations.max(1) {
+                if stop.requested() {
                     interrupted = true;
                     break;
                 }
                 let (solved, tight) = match s.solve_round(dem, loose) {
                     Ok(v) => v,
                     Err(e) => {
-                        self.last_error = Some(e);
-                        let mut out = failed(dem);
+                        let mut out = failed_outcome(dem);
+                        out.failure = Some(e);
                         out.steps = steps;
                         out.bonds_broken = broken;
                         return out;
@@ -1310,7 +1331,7 @@ impl Relaxation for StaticRelaxation {
                 // them, so that the reported state and residual agree.
                 s.counters.limit_iterations_capped += 1;
                 if let Err(e) = s.solve_round(dem, 0.0) {
-                    self.last_error = Some(e);
+                    failure = Some(e);
                 }
             }
             let Some((_, d, p)) = s.most_loaded_bond(dem) else {
@@ -1338,6 +1359,7 @@ impl Relaxation for StaticRelaxation {
             max_displacement_m: dem.max_displacement_m(),
             bonds_broken: broken,
             interrupted,
+            failure,
         }
     }
 }

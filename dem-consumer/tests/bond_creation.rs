@@ -125,7 +125,7 @@ fn squeezed_then_pulled(e: &mut Engine, squeeze: f64, pull: f64) -> (bool, f64) 
     let mut broke = false;
     let out = e.relax(&mut d, &mut |_, _, _| broke = true);
     assert!(out.converged || broke, "{out:?}");
-    let area = d.params.parallel.unwrap().area_m2;
+    let area = d.params.bond.parallel().unwrap().area_m2;
     // Along its axis the pair bends nothing: σ = −F_n/A.
     let tension = e
         .counted_bond_stresses_pa(&d, 0, 0)
@@ -142,7 +142,7 @@ fn a_bond_made_under_compression_breaks_at_its_strength_of_the_added_load() {
     // alone: the tension that counts is T + k_b δ₀, so it breaks at
     // T = σ̄_c A − k_b δ₀. Both engines, P = 5 σ̄_c A.
     let d = dem([2, 1, 1], ALUMINA, &[CREATED], 1.0);
-    let pb = d.params.parallel.unwrap();
+    let pb = *d.params.bond.parallel().unwrap();
     let (kb, kc) = (pb.normal_n_m, d.params.contact.normal_stiffness_n_m);
     let strength = STRENGTH_PA * pb.area_m2;
     let p = 5.0 * strength;

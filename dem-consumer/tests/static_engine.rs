@@ -18,7 +18,7 @@ fn solve_static(
     dem.external_forces_changed();
     let mut breaks = Vec::new();
     let out = engine.relax(dem, &mut |id, b, k| breaks.push((id, *b, k)));
-    assert!(engine.last_error.is_none(), "{:?}", engine.last_error);
+    assert!(out.failure.is_none(), "{:?}", out.failure);
     (out, breaks)
 }
 

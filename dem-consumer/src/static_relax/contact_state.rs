@@ -4,11 +4,11 @@
 
 use super::*;
 
-impl Solver {
+impl<B: BondLaw> Solver<B> {
     /// Whether pair `(d, p)` is a contact under Coulomb friction (not held
     /// by a contact bond).
     fn frictional(&self, dem: &Dem, d: usize, p: usize) -> bool {
-        self.mu > 0.0 && !(self.cb.is_some() && dem.bonds.dirs[d].intact[p])
+        self.mu > 0.0 && !(B::GRIPS_CONTACT && dem.bonds.dirs[d].intact[p])
     }
 
     /// Linearise the contact laws at the current state: a contact bears
@@ -19,7 +19,7 @@ impl Solver {
     pub(super) fn linearise(&mut self, dem: &Dem) -> bool {
         let mut any = false;
         for (d, p) in self.lattice.slots() {
-            if self.cb.is_some() && dem.bonds.dirs[d].intact[p] {
+            if B::GRIPS_CONTACT && dem.bonds.dirs[d].intact[p] {
                 continue;
             }
             let frictional = self.frictional(dem, d, p);
@@ -103,7 +103,7 @@ impl Solver {
     pub(super) fn commit(&mut self, dem: &mut Dem) {
         for (d, p) in self.lattice.slots() {
             let f = self.pair_forces(dem, d, p);
-            let cb_holds = self.cb.is_some() && dem.bonds.dirs[d].intact[p];
+            let cb_holds = B::GRIPS_CONTACT && dem.bonds.dirs[d].intact[p];
             let pd = &mut self.pairs[d];
             if !cb_holds {
                 pd.closed[p] = f.overlap > 0.0;

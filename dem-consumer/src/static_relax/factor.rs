@@ -187,18 +187,7 @@ impl std::fmt::Debug for Factor {
     }
 }
 
-/// Why the sparse Cholesky factor could not be made (faer's reason).
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum FactorError {
-    #[error("Cholesky scratch: {0}")]
-    Scratch(String),
-    #[error("symbolic Cholesky failed: {0}")]
-    Symbolic(String),
-    #[error("Cholesky factorisation failed: {0}")]
-    Numeric(String),
-    #[error("no factor")]
-    Missing,
-}
+use crate::error::FactorError;
 
 fn scratch_for(symbolic: &SymbolicCholesky<usize>) -> Result<MemBuffer, FactorError> {
     let req = StackReq::any_of(&[

@@ -157,7 +157,7 @@ fn lu_solve(lu: &[f64], pivots: &[usize], m: usize, b: &mut [f64]) {
     }
 }
 
-impl Solver {
+impl<B: BondLaw> Solver<B> {
     /// The six channels of pair `(d, p)` in stiffness state `code` with
     /// slip tangent `(c, t̂)`; held DOFs carry zeros (as in
     /// [`Self::assemble`], whose matrix they sum to).
@@ -418,7 +418,8 @@ mod tests {
         // changes since K0 was factorised is K⁻¹ of the current codes —
         // after bonds break and bonded contacts open, z = P(K x) returns x.
         let mut dem = table1_dem([3, 3, 4], Some("contact.friction=0"));
-        let mut s = Solver::new(&dem, &StaticSettings::default()).unwrap();
+        let pb = *dem.params.bond.parallel().unwrap();
+        let mut s = Solver::new(&dem, pb, &StaticSettings::default()).unwrap();
         for p in 0..s.n {
             s.held_t[p] = !s.rotation;
         }
@@ -485,7 +486,8 @@ mod tests {
         // the ancestors of the pair's supernodes (elimination-tree reach),
         // and there equals the dense forward half of K0⁻¹ b.
         let dem = table1_dem([5, 5, 10], None);
-        let mut s = Solver::new(&dem, &StaticSettings::default()).unwrap();
+        let pb = *dem.params.bond.parallel().unwrap();
+        let mut s = Solver::new(&dem, pb, &StaticSettings::default()).unwrap();
         s.prepare(&dem).unwrap();
         let ndof = 6 * s.n;
         let factor = s.factor.as_mut().unwrap();
@@ -524,7 +526,8 @@ mod tests {
         // the assembled K, the matrix-free K x and the sum of the pairs'
         // rank-one channels λ g gᵀ x are the same operator.
         let mut dem = table1_dem([3, 3, 4], None);
-        let mut s = Solver::new(&dem, &StaticSettings::default()).unwrap();
+        let pb = *dem.params.bond.parallel().unwrap();
+        let mut s = Solver::new(&dem, pb, &StaticSettings::default()).unwrap();
         assert!(s.mu > 0.0);
         dem.bonds.dirs[1].intact[4] = false;
         s.pairs[2].closed[3] = false;

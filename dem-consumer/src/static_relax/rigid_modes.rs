@@ -4,7 +4,7 @@
 
 use super::*;
 
-impl Solver {
+impl<B: BondLaw> Solver<B> {
     /// Clusters of particles joined by any translational stiffness, with
     /// their rigid-body modes (see the module documentation).
     pub(super) fn build_clusters(&mut self, dem: &Dem) {

@@ -5,12 +5,12 @@
 
 use super::*;
 
-impl Solver {
+impl<B: BondLaw> Solver<B> {
     /// Stiffness-state code of pair `(d, p)` given the intact flag.
     pub(super) fn code(&self, d: usize, p: usize, intact: bool) -> u8 {
         let pd = &self.pairs[d];
         let mut c = 0;
-        let cb_holds = self.cb.is_some() && intact;
+        let cb_holds = B::GRIPS_CONTACT && intact;
         if cb_holds {
             c |= CODE_NORMAL | CODE_SHEAR;
         } else {
@@ -26,7 +26,7 @@ impl Solver {
                 }
             }
         }
-        if self.pb.is_some() && intact {
+        if B::ADDS_SPRINGS && intact {
             c |= CODE_BOND;
         }
         c
@@ -145,14 +145,13 @@ impl Solver {
         if code & CODE_SHEAR != 0 {
             b += self.ks;
         }
-        if code & CODE_BOND != 0
-            && let Some(pb) = self.pb
-        {
-            a += pb.normal_n_m;
-            b += pb.shear_n_m;
+        if code & CODE_BOND != 0 {
+            let sp = self.bond.springs();
+            a += sp.normal_n_m;
+            b += sp.shear_n_m;
             if self.rotation {
-                twist += pb.twisting_nm;
-                bend += pb.bending_nm;
+                twist += sp.twisting_nm;
+                bend += sp.bending_nm;
             }
         }
         (a, b, twist, bend)

@@ -4,6 +4,7 @@
 //! Stiffnesses here are *contact* stiffnesses: two balls with per-ball
 //! stiffness `k` in series give `K = k_i k_j/(k_i+k_j) = k/2` (docs/architecture.md, Contacts and bonds).
 
+use super::{ContactPart, PairMotion};
 use crate::vec3::{V3, dot, scale, sub};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,6 +32,42 @@ impl ContactLaw {
     pub fn shear_update(&self, old: V3, n: V3, v_shear: V3, dt: f64) -> V3 {
         let o = sub(old, scale(n, dot(old, n)));
         sub(o, scale(v_shear, self.shear_stiffness_n_m * dt))
+    }
+
+    /// The contact spring's part of a slot in the explicit kernel: the
+    /// spring acts while the balls touch or while a bond grips it
+    /// (`gripped`: then in tension too, and without slip); otherwise the
+    /// shear force is capped at `μ F_n` (`frictional`) or zero.
+    #[inline(always)]
+    pub(crate) fn part(
+        &self,
+        m: &PairMotion,
+        old_shear: V3,
+        dt: f64,
+        frictional: bool,
+        gripped: bool,
+    ) -> ContactPart {
+        let touching = m.overlap > 0.0;
+        let mut c = ContactPart {
+            f_n: 0.0,
+            f_s: [0.0; 3],
+            active: touching || gripped,
+            touching,
+            friction: 0,
+        };
+        if c.active {
+            c.f_n = self.normal_stiffness_n_m * m.overlap;
+            c.f_s = self.shear_update(old_shear, m.n, m.vs, dt);
+            if !gripped {
+                if frictional {
+                    c.friction += 1;
+                    c.f_s = coulomb_cap(c.f_s, self.friction * c.f_n);
+                } else {
+                    c.f_s = [0.0; 3];
+                }
+            }
+        }
+        c
     }
 
     /// Elastic energy \[J\] of a closed contact with overlap `overlap` and
