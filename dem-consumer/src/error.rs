@@ -59,4 +59,8 @@ pub enum FactorError {
     Numeric(String),
     #[error("no factor")]
     Missing,
+    /// Abandoned on a stop request (not a failure: the frame ends as
+    /// interrupted).
+    #[error("interrupted during a factorisation")]
+    Interrupted,
 }

@@ -465,6 +465,8 @@ struct Solver<B: BondLaw> {
     mu: f64,
     /// The bond law (its strengths refreshed every frame).
     bond: B,
+    /// Looked at during every factorisation (set for each frame).
+    stop: StopRequest,
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
     values: Vec<f64>,
@@ -614,6 +616,7 @@ impl<B: BondLaw> Solver<B> {
             ks: p.contact.shear_stiffness_n_m,
             mu: p.contact.friction,
             bond,
+            stop: StopRequest::NEVER,
             values: vec![0.0; row_idx.len()],
             col_ptr,
             row_idx,
@@ -684,7 +687,7 @@ impl<B: BondLaw> Solver<B> {
         self.assemble(dem);
         let t = std::time::Instant::now();
         let factor = self.factor.as_mut().ok_or(FactorError::Missing)?;
-        let res = factor.factorise(&self.col_ptr, &self.row_idx, &self.values);
+        let res = factor.factorise(&self.col_ptr, &self.row_idx, &self.values, &self.stop);
         self.counters.factor_time_s += t.elapsed().as_secs_f64();
         self.counters.factorisations += 1;
         res?;
@@ -1251,6 +1254,7 @@ impl<B: BondLaw> FrameSolver for Solver<B> {
         on_break: &mut dyn FnMut(u32, &BreakEvent, u64),
     ) -> RelaxOutcome {
         let s = self;
+        s.stop = *stop;
         // The strengths can change between frames (bonds are made with
         // unbreakable strengths; see `crate::bond_creation`).
         if let Some(b) = B::of(&dem.params.bond) {
@@ -1302,6 +1306,10 @@ impl<B: BondLaw> FrameSolver for Solver<B> {
                 }
                 let (solved, tight) = match s.solve_round(dem, loose) {
                     Ok(v) => v,
+                    Err(StaticError::Factor(FactorError::Interrupted)) => {
+                        interrupted = true;
+                        break;
+                    }
                     Err(e) => {
                         let mut out = failed_outcome(dem);
                         out.failure = Some(e);
@@ -1330,8 +1338,13 @@ impl<B: BondLaw> FrameSolver for Solver<B> {
                 // The cap left limits updated after the last solve: solve
                 // them, so that the reported state and residual agree.
                 s.counters.limit_iterations_capped += 1;
-                if let Err(e) = s.solve_round(dem, 0.0) {
-                    failure = Some(e);
+                match s.solve_round(dem, 0.0) {
+                    Ok(_) => {}
+                    Err(StaticError::Factor(FactorError::Interrupted)) => {
+                        interrupted = true;
+                        break;
+                    }
+                    Err(e) => failure = Some(e),
                 }
             }
             let Some((_, d, p)) = s.most_loaded_bond(dem) else {

@@ -322,6 +322,65 @@ fn row6_an_interrupt_is_reported_as_an_interrupt() {
     }
 }
 
+/// Item 3: a stop is honoured inside the static engine's factorisation
+/// too. One factorisation is a single call into faer (≥ 12 min at
+/// 40×40×80); SIGTERM sent while it runs on a 20×20×40 lattice ends the
+/// run within 2 s, reported as an interrupt, with a readable output.
+#[test]
+fn the_static_engine_stops_during_a_factorisation() {
+    let d = scratch(
+        env!("CARGO_TARGET_TMPDIR"),
+        "dem-output-safety",
+        "static-stop",
+    );
+    let f = 1e-8;
+    let dims = [20, 20, 40];
+    let mut sink = McapSink::create_file(&d.join("in.mcap")).unwrap();
+    sink.write(&Message::Header(header(dims.map(|x| x as u32), f)))
+        .unwrap();
+    for m in synthetic_drying(dims, f, 1) {
+        sink.write(&m).unwrap();
+    }
+    sink.finish().unwrap();
+    let mut child = consumer(&["--input", "in.mcap", "--out", "out.mcap"], &d)
+        .args(["--set", "relaxation.engine=static"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The factorisation runs on a thread of its own name.
+    let factorising = |pid: u32| {
+        std::fs::read_dir(format!("/proc/{pid}/task"))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .any(|t| {
+                std::fs::read_to_string(t.path().join("comm"))
+                    .is_ok_and(|c| c.trim() == "static-factoris")
+            })
+    };
+    let t_start = std::time::Instant::now();
+    while !factorising(child.id()) {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the replay ended before its first factorisation"
+        );
+        assert!(t_start.elapsed() < Duration::from_secs(120));
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let t0 = std::time::Instant::now();
+    kill("-TERM", child.id());
+    let o = child.wait_with_output().unwrap();
+    let latency = t0.elapsed();
+    fails(&o, 143, &["interrupted by signal during frame 0"]);
+    assert!(
+        latency < Duration::from_secs(2),
+        "stopped {latency:?} after the signal"
+    );
+    let (msgs, err) = read_back(&d.join("out.mcap"));
+    assert!(err.is_none(), "{err:?}");
+    assert!(matches!(msgs.last(), Some(Message::Summary(_))));
+}
+
 /// Row 10: `--input` or `--out` a FIFO that nobody opens from the other
 /// end waits, but SIGTERM ends the wait: exit 143 at once, naming it.
 #[test]

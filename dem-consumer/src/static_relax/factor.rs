@@ -188,6 +188,10 @@ impl std::fmt::Debug for Factor {
 }
 
 use crate::error::FactorError;
+use crate::relaxation::StopRequest;
+
+/// How often a running factorisation looks at its stop request.
+const STOP_POLL: std::time::Duration = std::time::Duration::from_millis(20);
 
 fn scratch_for(symbolic: &SymbolicCholesky<usize>) -> Result<MemBuffer, FactorError> {
     let req = StackReq::any_of(&[
@@ -250,28 +254,74 @@ impl Factor {
     }
 
     /// Factorise the matrix with this pattern and lower-triangle `values`.
+    ///
+    /// The factorisation runs on a worker thread while this one looks at
+    /// `stop` every [`STOP_POLL`]: one factorisation is a single call into
+    /// faer that can take minutes on a large lattice (≥ 12 min at
+    /// 40×40×80), and a stop must not wait for it. A stop abandons it (the
+    /// worker finishes on its own and its result is dropped; the engine then
+    /// ends its frame) and leaves the factor not ready. The arithmetic is
+    /// the same on any thread, so results do not change.
     pub fn factorise(
         &mut self,
         col_ptr: &[usize],
         row_idx: &[usize],
         values: &[f64],
+        stop: &StopRequest,
     ) -> Result<(), FactorError> {
         self.ready = false;
+        if self.values.len() != self.symbolic.len_val() {
+            // An abandoned factorisation took the buffers with it.
+            self.values = vec![0.0; self.symbolic.len_val()];
+            self.scratch = scratch_for(&self.symbolic)?;
+        }
         let n = self.ndof;
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
-        self.symbolic
-            .factorize_numeric_llt::<f64>(
-                &mut self.values,
-                SparseColMatRef::new(sym, values),
-                Side::Lower,
-                LltRegularization::default(),
-                Par::Seq,
-                MemStack::new(&mut self.scratch),
-                Default::default(),
-            )
-            .map_err(|e| FactorError::Numeric(format!("{e:?}")))?;
-        self.ready = true;
-        Ok(())
+        let symbolic = Arc::clone(&self.symbolic);
+        let (col_ptr, row_idx, matrix) = (col_ptr.to_vec(), row_idx.to_vec(), values.to_vec());
+        let mut l_values = std::mem::take(&mut self.values);
+        let mut scratch = std::mem::replace(&mut self.scratch, MemBuffer::new(StackReq::EMPTY));
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::Builder::new()
+            .name("static-factorisation".into())
+            .spawn(move || {
+                let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+                let res = symbolic
+                    .factorize_numeric_llt::<f64>(
+                        &mut l_values,
+                        SparseColMatRef::new(sym, &matrix),
+                        Side::Lower,
+                        LltRegularization::default(),
+                        Par::Seq,
+                        MemStack::new(&mut scratch),
+                        Default::default(),
+                    )
+                    .map(|_| ())
+                    .map_err(|e| FactorError::Numeric(format!("{e:?}")));
+                // The receiver is gone if the factorisation was abandoned.
+                let _ = tx.send((res, l_values, scratch));
+            })
+            .map_err(|e| FactorError::Numeric(format!("cannot start its thread: {e}")))?;
+        loop {
+            match rx.recv_timeout(STOP_POLL) {
+                Ok((res, l_values, scratch)) => {
+                    self.values = l_values;
+                    self.scratch = scratch;
+                    res?;
+                    self.ready = true;
+                    return Ok(());
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                    if stop.requested() {
+                        return Err(FactorError::Interrupted);
+                    }
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                    return Err(FactorError::Numeric(
+                        "its thread ended without a result".into(),
+                    ));
+                }
+            }
+        }
     }
 
     /// `rhs := L⁻ᵀ (between(L⁻¹ rhs))` with the permutations around it:
