@@ -122,8 +122,14 @@ pub fn replay_with(
             | Message::DryingEnd(_)
             | Message::ThroatGeometry(_)
             | Message::Throats(_)) => sink.write(&m).map_err(DemError::from),
-            // Mechanics records in the input (a re-fed output) are not ours to repeat.
-            _ => Ok(()),
+            // Mechanics records in the input (a re-fed output) are not ours
+            // to repeat. Listed, not caught by `_`: a new topic must be
+            // placed on one side or the other.
+            Message::BondBreak(_)
+            | Message::Equilibrium(_)
+            | Message::ContactForces(_)
+            | Message::CrackCounts(_)
+            | Message::Summary(_) => Ok(()),
         };
         if let Err(e) = result {
             status = Some(e.to_string());
