@@ -716,7 +716,7 @@ const SATURATION_VAPOUR_PRESSURE_PA: PhysicalRange = PhysicalRange {
     why: "water: 611 Pa at 0 °C, 22 MPa at its critical point",
 };
 const DENSITY_KG_M3: PhysicalRange = PhysicalRange {
-    lo: 100.0,
+    lo: 50.0,
     hi: 25_000.0,
     unit: "kg/m³",
     why: "a liquid: liquid hydrogen 71, mercury 13 534; water 998",

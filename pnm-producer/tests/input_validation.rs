@@ -91,11 +91,7 @@ fn air_and_liquid_properties_outside_their_physical_range_are_refused_by_key() {
             "0.001..=2.3e7 Pa",
             &["1e-30", "nan"],
         ),
-        (
-            "water.density_kg_m3",
-            "100..=25000 kg/m³",
-            &["1e-30", "1e6"],
-        ),
+        ("water.density_kg_m3", "50..=25000 kg/m³", &["1e-30", "1e6"]),
         (
             "water.surface_tension_n_m",
             "0.0001..=1 N/m",

@@ -129,12 +129,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 }
                 let report = local::run(&plan, &binaries, jobs, a.quiet);
                 for f in &report.failed {
-                    eprintln!(
-                        "pnm-study: task {} failed: {}; log: {}",
-                        f.id,
-                        f.reason,
-                        f.log.display()
-                    );
+                    report_failure(f);
                 }
                 if protocol::interrupt::requested() {
                     eprintln!(
@@ -228,12 +223,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     println!("{}: done in {wall_s:.1} s", t.id)
                 }
                 Err(f) => {
-                    eprintln!(
-                        "pnm-study: task {} failed: {}; log: {}",
-                        f.id,
-                        f.reason,
-                        f.log.display()
-                    );
+                    report_failure(&f);
                     if protocol::interrupt::requested() {
                         return Ok(ExitCode::from(protocol::interrupt::exit_code() as u8));
                     }
@@ -243,4 +233,14 @@ fn run(cli: Cli) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// One failed task on stderr: its id, why, and where its log is.
+fn report_failure(f: &study::task::Failure) {
+    eprintln!(
+        "pnm-study: task {} failed: {}; log: {}",
+        f.id,
+        f.reason,
+        f.log.display()
+    );
 }

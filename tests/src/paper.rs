@@ -98,17 +98,8 @@ pub fn at_saturation(curve: &[(f64, f64)], s: f64) -> Option<f64> {
     })
 }
 
-/// Mean and sample standard deviation.
-pub fn mean_std(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let var = if v.len() > 1 {
-        v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)
-    } else {
-        0.0
-    };
-    (mean, var.sqrt())
-}
+/// Mean and sample standard deviation, as the study tables give them.
+pub use study::gather::mean_std;
 
 #[cfg(test)]
 mod tests {
