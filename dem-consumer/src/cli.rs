@@ -19,7 +19,7 @@ use protocol::{Message, MessageSink, RunSummary};
 use crate::error::DemError;
 use crate::material::MaterialSource;
 use crate::progress::{self, ProgressSink};
-use crate::replay::{COMPLETE, replay_with, source_items};
+use crate::replay::{replay_with, source_items};
 use crate::sweep::{Sweep, expand, file_name};
 
 #[derive(Debug, Parser)]
@@ -137,7 +137,7 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
     // The input first, then every output, before any work: a missing input
     // or a bad output path fails with nothing written (and an output file
     // appears under its name only once finished, see `McapSink`).
-    let source = protocol::transport::open_source(&cli.input)?;
+    let source = header_checked(protocol::transport::open_source(&cli.input)?, &sets)?;
     if let Some(dir) = &cli.out_dir {
         std::fs::create_dir_all(dir).map_err(|e| {
             DemError::Usage(format!("cannot create --out-dir {}: {e}", dir.display()))
@@ -160,7 +160,7 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
     let summaries = fan_out(source, &sets, sinks, kernel_threads, !cli.no_timing);
     let mut code = 0;
     for (s, target) in summaries.iter().zip(&targets) {
-        if s.status != COMPLETE {
+        if !s.status.is_complete() {
             code = if protocol::interrupt::requested() {
                 protocol::interrupt::exit_code()
             } else {
@@ -202,6 +202,42 @@ pub fn run(cli: Cli) -> Result<i32, DemError> {
         code = 1;
     }
     Ok(code)
+}
+
+/// The source with its first message read: when it is the header, every
+/// material set is resolved against it (its particle radius and force
+/// scale), so that a set that does not fit the recording is refused before
+/// any output is opened. Any other first message is left to the replay,
+/// which reports it.
+fn header_checked(
+    mut source: Box<dyn protocol::MessageSource>,
+    sets: &[MaterialSource],
+) -> Result<Box<dyn protocol::MessageSource>, DemError> {
+    let first = source.next_message();
+    if let Some(Ok(Message::Header(h))) = &first {
+        for m in sets {
+            m.resolve(h.particle_radius_m, h.force_scale_n)?;
+        }
+    }
+    Ok(Box::new(Peeked {
+        first: Some(first),
+        rest: source,
+    }))
+}
+
+/// A source whose first message was read already.
+struct Peeked {
+    first: Option<Option<Result<Message, protocol::ProtocolError>>>,
+    rest: Box<dyn protocol::MessageSource>,
+}
+
+impl protocol::MessageSource for Peeked {
+    fn next_message(&mut self) -> Option<Result<Message, protocol::ProtocolError>> {
+        match self.first.take() {
+            Some(first) => first,
+            None => self.rest.next_message(),
+        }
+    }
 }
 
 /// What the reader hands each replay.
@@ -304,7 +340,9 @@ fn fan_out(
                     mass_scaling: 1.0,
                     wall_time_s: 0.0,
                     effects: Vec::new(),
-                    status: "internal error: the replay thread panicked".into(),
+                    status: protocol::RunStatus::Failed(
+                        "internal error: the replay thread panicked".into(),
+                    ),
                 })
             })
             .collect()

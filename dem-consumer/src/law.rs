@@ -157,7 +157,7 @@ pub(crate) trait BondLaw:
     type Step: Copy + Send + Sync;
 
     /// The law read from its keys, validated (the error names the key).
-    fn from_keys(keys: &BondKeys<'_>, at: &LawInputs) -> Result<Self, String>;
+    fn from_keys(keys: &BondKeys<'_>, at: &LawInputs) -> Result<Self, KeyError>;
     /// The law inside `bond`, if it is this one.
     fn of(bond: &Bond) -> Option<&Self>;
     /// The same law with infinite strengths.
@@ -249,15 +249,15 @@ macro_rules! define_bond {
                 model: &str,
                 keys: &BondKeys<'_>,
                 at: &LawInputs,
-            ) -> Result<Self, String> {
+            ) -> Result<Self, KeyError> {
                 $(if model == <$law as BondLaw>::MODEL {
                     keys.only(<$law as BondLaw>::KEYS, model)?;
                     return <$law as BondLaw>::from_keys(keys, at).map(Bond::$variant);
                 })*
-                Err(format!(
-                    "bond.model = {model:?} is not a bond law; one of {}",
-                    MODELS.join(", ")
-                ))
+                Err(KeyError::UnknownModel {
+                    model: model.into(),
+                    known: MODELS.join(", "),
+                })
             }
         }
 
@@ -329,6 +329,35 @@ impl Bond {
     }
 }
 
+/// Why a bond law refused its keys (the caller adds the material file).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum KeyError {
+    #[error("bond.{key} must be a number, got {got}")]
+    NotANumber { key: String, got: String },
+    #[error("bond.{key} is not used by bond model {model}")]
+    Unused { key: String, model: String },
+    #[error("unknown key bond.{key}; the bond keys are model, created, {known}")]
+    Unknown { key: String, known: String },
+    #[error("bond.model = {model:?} is not a bond law; one of {known}")]
+    UnknownModel { model: String, known: String },
+    #[error("{first} and {second} are exclusive")]
+    Exclusive { first: String, second: String },
+    #[error("give bond.{both} or both bond.{normal} and bond.{shear}")]
+    GiveOne {
+        both: String,
+        normal: String,
+        shear: String,
+    },
+    #[error("bond.{key} is required for {law}")]
+    Required { key: String, law: String },
+    #[error("{key} = {value} must be {allowed}")]
+    OutOfRange {
+        key: String,
+        value: f64,
+        allowed: &'static str,
+    },
+}
+
 /// The keys under a material's `[bond]` table, read by a law.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct BondKeys<'a> {
@@ -337,27 +366,33 @@ pub(crate) struct BondKeys<'a> {
 
 impl BondKeys<'_> {
     /// The number under `key`, if given.
-    pub fn number(&self, key: &str) -> Result<Option<f64>, String> {
+    pub fn number(&self, key: &str) -> Result<Option<f64>, KeyError> {
         match self.table.get(key) {
             None => Ok(None),
             Some(toml::Value::Float(x)) => Ok(Some(*x)),
             Some(toml::Value::Integer(i)) => Ok(Some(*i as f64)),
-            Some(other) => Err(format!("bond.{key} must be a number, got {other}")),
+            Some(other) => Err(KeyError::NotANumber {
+                key: key.into(),
+                got: other.to_string(),
+            }),
         }
     }
 
     /// Refuses a key the law `model` does not read.
-    fn only(&self, keys: &[&str], model: &str) -> Result<(), String> {
+    fn only(&self, keys: &[&str], model: &str) -> Result<(), KeyError> {
         for k in self.table.keys() {
             if k != "model" && k != "created" && !keys.contains(&k.as_str()) {
-                return Err(format!("bond.{k} is not used by bond model {model}"));
+                return Err(KeyError::Unused {
+                    key: k.clone(),
+                    model: model.into(),
+                });
             }
         }
         Ok(())
     }
 
     /// One of a "both" key and a pair of specific keys.
-    pub fn pair(&self, both: &str, normal: &str, shear: &str) -> Result<(f64, f64), String> {
+    pub fn pair(&self, both: &str, normal: &str, shear: &str) -> Result<(f64, f64), KeyError> {
         match (
             self.number(both)?,
             self.number(normal)?,
@@ -365,46 +400,57 @@ impl BondKeys<'_> {
         ) {
             (Some(b), None, None) => Ok((b, b)),
             (None, Some(n), Some(s)) => Ok((n, s)),
-            (Some(_), _, _) => Err(format!(
-                "bond.{both} and bond.{normal}/{shear} are exclusive"
-            )),
-            _ => Err(format!(
-                "give bond.{both} or both bond.{normal} and bond.{shear}"
-            )),
+            (Some(_), _, _) => Err(KeyError::Exclusive {
+                first: format!("bond.{both}"),
+                second: format!("bond.{normal}/{shear}"),
+            }),
+            _ => Err(KeyError::GiveOne {
+                both: both.into(),
+                normal: normal.into(),
+                shear: shear.into(),
+            }),
         }
     }
 }
 
 /// Refuses a key under `[bond]` that no law reads (at parse time, so an
 /// override with a typo is named at once).
-pub(crate) fn known_bond_key(key: &str) -> Result<(), String> {
+pub(crate) fn known_bond_key(key: &str) -> Result<(), KeyError> {
     if key == "model" || key == "created" || ALL_KEYS.iter().any(|ks| ks.contains(&key)) {
         Ok(())
     } else {
         let mut all: Vec<&str> = ALL_KEYS.iter().flat_map(|k| k.iter().copied()).collect();
         all.sort_unstable();
         all.dedup();
-        Err(format!(
-            "unknown key bond.{key}; the bond keys are model, created, {}",
-            all.join(", ")
-        ))
+        Err(KeyError::Unknown {
+            key: key.into(),
+            known: all.join(", "),
+        })
     }
 }
 
 /// `v` if it is finite and > 0.
-pub(crate) fn positive(key: &str, v: f64) -> Result<f64, String> {
+pub(crate) fn positive(key: &str, v: f64) -> Result<f64, KeyError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(format!("{key} = {v} must be a positive finite number"))
+        Err(KeyError::OutOfRange {
+            key: key.into(),
+            value: v,
+            allowed: "a positive finite number",
+        })
     }
 }
 
 /// `v` if it is finite and ≥ 0.
-pub(crate) fn non_negative(key: &str, v: f64) -> Result<f64, String> {
+pub(crate) fn non_negative(key: &str, v: f64) -> Result<f64, KeyError> {
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {
-        Err(format!("{key} = {v} must be a finite number ≥ 0"))
+        Err(KeyError::OutOfRange {
+            key: key.into(),
+            value: v,
+            allowed: "a finite number ≥ 0",
+        })
     }
 }

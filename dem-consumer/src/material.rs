@@ -380,14 +380,14 @@ impl MaterialSource {
             reason,
         };
         if !crate::law::MODELS.contains(&f.bond.model.as_str()) {
-            return Err(err(format!(
-                "bond.model = {:?} is not a bond law; one of {}",
-                f.bond.model,
-                crate::law::MODELS.join(", ")
-            )));
+            let e = crate::law::KeyError::UnknownModel {
+                model: f.bond.model.clone(),
+                known: crate::law::MODELS.join(", "),
+            };
+            return Err(err(e.to_string()));
         }
         for key in f.bond.keys.keys() {
-            crate::law::known_bond_key(key).map_err(err)?;
+            crate::law::known_bond_key(key).map_err(|e| err(e.to_string()))?;
         }
         Ok(f)
     }
@@ -491,7 +491,7 @@ fn resolve(
             force_scale_n,
         },
     )
-    .map_err(err)?;
+    .map_err(|e| err(e.to_string()))?;
     if b.created == BondCreation::SaturatedEquilibrium && !bond.carries_moments() {
         return Err(err(
             "bond.created = \"saturated_equilibrium\" needs bond.model = \"parallel\" \

@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use protocol::{
     BondBreak, ContactForceSnapshot, CrackCounts, DryingPeriod, EquilibriumReport, ForceFrame,
-    FrameCrackCounts, Message, MessageSink, MessageSource, RecordingHeader, RunSummary,
+    FrameCrackCounts, Message, MessageSink, MessageSource, RecordingHeader, RunStatus, RunSummary,
 };
 
 use crate::bond_creation::create_in_saturated_equilibrium;
@@ -26,9 +26,6 @@ use crate::frame::{apply, lattice_from_header};
 use crate::kernel::BreakEvent;
 use crate::material::{BondCreation, EngineKind, MaterialSource};
 use crate::relax::{Engine, Relaxation, StopRequest};
-
-/// Status of a run that processed its whole input.
-pub const COMPLETE: &str = "complete";
 
 /// Turn a protocol source into the replay's input, stopping at the first error.
 pub fn source_items(
@@ -146,14 +143,14 @@ pub fn replay_with(
             protocol::topics::FORCES
         ));
     }
-    let mut status = status.unwrap_or_else(|| COMPLETE.to_string());
+    let mut status = status.map_or(RunStatus::Complete, RunStatus::from);
     if let Some(r) = run.as_mut()
         && r.dem.material.snapshot_last
         && r.last_seq.is_some()
         && r.last_snapshot_seq != r.last_seq
         && let Err(e) = r.snapshot(sink)
     {
-        status = format!("{status}; output error: {e}");
+        status = RunStatus::Failed(format!("{status}; output error: {e}"));
     }
     let mut summary = summary(run.as_ref(), material, &status, t0);
     if !timing {
@@ -168,7 +165,7 @@ pub fn replay_with(
     let wrote = sink.write(&Message::Summary(summary.clone()));
     let finished = sink.finish();
     if let Err(e) = wrote.and(finished) {
-        summary.status = format!("{}; output error: {e}", summary.status);
+        summary.status = RunStatus::Failed(format!("{}; output error: {e}", summary.status));
     }
     summary
 }
@@ -439,7 +436,12 @@ pub fn snapshot_of(dem: &Dem, frame_seq: u64, time_s: f64) -> ContactForceSnapsh
     }
 }
 
-fn summary(run: Option<&Running>, src: &MaterialSource, status: &str, t0: Instant) -> RunSummary {
+fn summary(
+    run: Option<&Running>,
+    src: &MaterialSource,
+    status: &RunStatus,
+    t0: Instant,
+) -> RunSummary {
     match run {
         Some(r) => {
             let bonds = r.dem.lattice.bond_count() as u64;
@@ -467,7 +469,7 @@ fn summary(run: Option<&Running>, src: &MaterialSource, status: &str, t0: Instan
                     e.extend(r.engine.effect_counters());
                     e
                 },
-                status: status.to_string(),
+                status: status.clone(),
             }
         }
         None => RunSummary {
@@ -484,7 +486,7 @@ fn summary(run: Option<&Running>, src: &MaterialSource, status: &str, t0: Instan
             mass_scaling: 1.0,
             wall_time_s: t0.elapsed().as_secs_f64(),
             effects: Vec::new(),
-            status: status.to_string(),
+            status: status.clone(),
         },
     }
 }

@@ -223,7 +223,7 @@ fn truncated_recording_is_processed_finalised_and_reported() {
     assert_ne!(s.status, "complete");
     assert!(s.frames > 0 && s.frames < 8, "{} frames", s.frames);
     let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(stderr.contains(&s.status), "{stderr}");
+    assert!(stderr.contains(s.status.as_str()), "{stderr}");
 }
 
 /// Sends SIGINT after 1.5 s of work, waits (at most 60 s, so that a run
@@ -253,7 +253,7 @@ fn interrupt_after_1500_ms(mut child: std::process::Child, out: &Path) -> Vec<Me
     );
     let res = read_file(out);
     let s = summary(&res);
-    assert!(s.status.contains("interrupted"), "{}", s.status);
+    assert!(s.status.as_str().contains("interrupted"), "{}", s.status);
     res
 }
 
@@ -318,7 +318,7 @@ fn sigint_inside_a_long_frame_stops_that_frame_and_finalises() {
         ],
     );
     let s = summary(&res);
-    assert!(s.status.contains("frame 0"), "{}", s.status);
+    assert!(s.status.as_str().contains("frame 0"), "{}", s.status);
     assert_eq!(s.frames, 1, "only the interrupted frame ran");
     let reports = equilibria(&res);
     assert_eq!(reports.len(), 1);

@@ -14,7 +14,7 @@ fn status_of(msgs: Vec<Message>) -> String {
         Some(Message::Summary(s)) => assert_eq!(s.status, summary.status),
         other => panic!("the output does not end with a summary: {other:?}"),
     }
-    summary.status
+    summary.status.into()
 }
 
 fn with_header(h: RecordingHeader, frames: u64) -> Vec<Message> {
@@ -64,7 +64,7 @@ fn row13_frame_times_and_saturations_are_checked() {
         }
         let (out, summary) = run(msgs, &source(ALUMINA, &[]), 1);
         assert!(
-            summary.status.contains(needle),
+            summary.status.as_str().contains(needle),
             "{needle}: {}",
             summary.status
         );
@@ -83,5 +83,5 @@ fn row13_frame_times_and_saturations_are_checked() {
 fn row7_a_recording_without_force_frames_is_refused() {
     let s = status_of(vec![Message::Header(header([5, 5, 10], 1e-8))]);
     assert!(s.contains("no force frames (/pnm/forces)"), "{s}");
-    assert_ne!(s, dem_consumer::replay::COMPLETE);
+    assert_ne!(s, "complete");
 }

@@ -140,6 +140,12 @@ fn setup_failures_leave_the_old_output_untouched() {
             vec!["--input", "in.mcap", "--set", "bond.strenght_pa=1"],
             &["strenght_pa"],
         ),
+        // A set that does not fit the recording is refused once its header
+        // is read, before any output is opened.
+        (
+            vec!["--input", "in.mcap", "--set", "particle_radius_m=3e-7"],
+            &["particle_radius_m = 3e-7", "the recording has 2.5e-7"],
+        ),
     ] {
         let mut all = args.clone();
         let out = if args.contains(&"--sweep") {
@@ -284,7 +290,9 @@ fn row2_two_signals_at_once_finish_the_output() {
     let (msgs, err) = read_back(&d.join("out.mcap"));
     assert!(err.is_none(), "{err:?}");
     match msgs.last() {
-        Some(Message::Summary(s)) => assert!(s.status.starts_with("interrupted"), "{}", s.status),
+        Some(Message::Summary(s)) => {
+            assert!(s.status.as_str().starts_with("interrupted"), "{}", s.status)
+        }
         other => panic!("the output does not end with a summary: {other:?}"),
     }
     assert!(partials(&d).is_empty(), "{:?}", partials(&d));
@@ -313,7 +321,9 @@ fn row6_an_interrupt_is_reported_as_an_interrupt() {
     match msgs.last() {
         Some(Message::Summary(s)) => {
             assert!(
-                s.status.starts_with("interrupted by signal during frame 0"),
+                s.status
+                    .as_str()
+                    .starts_with("interrupted by signal during frame 0"),
                 "{}",
                 s.status
             );
@@ -462,7 +472,9 @@ fn row9_a_header_too_large_for_memory_is_refused_with_the_figures() {
     let (msgs, err) = read_back(&d.join("out.mcap"));
     assert!(err.is_none(), "{err:?}");
     match msgs.last() {
-        Some(Message::Summary(s)) => assert!(s.status.contains(needles[0]), "{}", s.status),
+        Some(Message::Summary(s)) => {
+            assert!(s.status.as_str().contains(needles[0]), "{}", s.status)
+        }
         other => panic!("the output does not end with a summary: {other:?}"),
     }
 }

@@ -268,7 +268,7 @@ fn bad_input_ends_the_run_with_a_clear_status_and_keeps_the_records() {
     }
     let (out, s) = run(input, &mat, 1);
     assert!(
-        s.status.contains("frame 2") && s.status.contains("27 particles"),
+        s.status.as_str().contains("frame 2") && s.status.as_str().contains("27 particles"),
         "{}",
         s.status
     );
@@ -289,7 +289,7 @@ fn bad_input_ends_the_run_with_a_clear_status_and_keeps_the_records() {
     }
     let (_, s) = run(input, &mat, 1);
     assert!(
-        s.status.contains("frame 1") && s.status.contains("particle 13"),
+        s.status.as_str().contains("frame 1") && s.status.as_str().contains("particle 13"),
         "{}",
         s.status
     );
@@ -301,14 +301,18 @@ fn bad_input_ends_the_run_with_a_clear_status_and_keeps_the_records() {
     ));
     let (_, s) = run_items(items, &mat, 1);
     assert_eq!(s.frames, 3);
-    assert!(s.status.contains("truncated"), "{}", s.status);
+    assert!(s.status.as_str().contains("truncated"), "{}", s.status);
     // Radius in material ≠ header.
     let mut input = zero_frames([3, 3, 3], 1);
     if let Message::Header(h) = &mut input[0] {
         h.particle_radius_m = 300e-9;
     }
     let (out, s) = run(input, &mat, 1);
-    assert!(s.status.contains("particle_radius_m"), "{}", s.status);
+    assert!(
+        s.status.as_str().contains("particle_radius_m"),
+        "{}",
+        s.status
+    );
     assert!(matches!(out[0], Message::Header(_)));
     // Lattice inconsistent with the header's particle count.
     let mut input = zero_frames([3, 3, 3], 1);
@@ -316,13 +320,13 @@ fn bad_input_ends_the_run_with_a_clear_status_and_keeps_the_records() {
         h.particle_count = 26;
     }
     let (_, s) = run(input, &mat, 1);
-    assert!(s.status.contains("26 particles"), "{}", s.status);
+    assert!(s.status.as_str().contains("26 particles"), "{}", s.status);
     // Frames out of order, frames before a header, no header at all.
     let mut input = zero_frames([3, 3, 3], 3);
     input.remove(2);
     let (_, s) = run(input, &mat, 1);
     assert!(
-        s.status.contains("frame 2") && s.status.contains("missing"),
+        s.status.as_str().contains("frame 2") && s.status.as_str().contains("missing"),
         "{}",
         s.status
     );
@@ -330,12 +334,12 @@ fn bad_input_ends_the_run_with_a_clear_status_and_keeps_the_records() {
     input.remove(0);
     let (_, s) = run(input, &mat, 1);
     assert!(
-        s.status.contains("before the recording header"),
+        s.status.as_str().contains("before the recording header"),
         "{}",
         s.status
     );
     let (_, s) = run(Vec::new(), &mat, 1);
-    assert!(s.status.contains("no header"), "{}", s.status);
+    assert!(s.status.as_str().contains("no header"), "{}", s.status);
 }
 
 #[test]

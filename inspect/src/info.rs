@@ -212,7 +212,7 @@ impl Info {
             ),
             ("incidence", h.incidence_convention.clone()),
             ("force_scale_n", g(h.force_scale_n)),
-            ("regime", h.regime.clone()),
+            ("regime", h.regime.to_string()),
             ("seed", h.seed.to_string()),
             ("keyframe_interval", h.keyframe_interval.to_string()),
             ("initial_liquid_mass_kg", g(h.initial_liquid_mass_kg)),

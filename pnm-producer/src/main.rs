@@ -192,7 +192,7 @@ fn real_main(cli: &Cli) -> Result<ExitCode, (u8, Error)> {
              {time:.4e} s of drying (final saturation {sat:.3e}); {first}; {solves} vapour solves; \
              {frames} frames written to {out}; wall time {wall:.3} s; work: {effects}.\n",
             status = end.status,
-            regime = scene.liquid.regime.name(),
+            regime = scene.liquid.regime,
             events = end.events,
             time = end.time_s,
             sat = end.final_saturation,
@@ -204,7 +204,7 @@ fn real_main(cli: &Cli) -> Result<ExitCode, (u8, Error)> {
         ))
         .map_err(|e| failed(e.into()))?;
     }
-    if end.status == "interrupted" {
+    if end.status == protocol::DryingStatus::Interrupted {
         return Ok(ExitCode::from(interrupted_code()));
     }
     Ok(ExitCode::SUCCESS)

@@ -4,8 +4,9 @@
 use std::time::Instant;
 
 use protocol::{
-    DryingEnd, DryingPeriod, DryingStats, EffectCounter, ForceFrame, INCIDENCE_CONVENTION, Message,
-    MessageSink, PROTOCOL_VERSION, RecordingHeader, ThroatGeometry, ThroatSaturations,
+    DryingEnd, DryingPeriod, DryingStats, DryingStatus, EffectCounter, ForceFrame,
+    INCIDENCE_CONVENTION, Message, MessageSink, PROTOCOL_VERSION, RecordingHeader, ThroatGeometry,
+    ThroatSaturations,
 };
 
 use crate::error::Error;
@@ -112,7 +113,10 @@ pub fn run_simulation(
         // The sink itself failed: nothing more can be written to it.
         Err(e @ Error::Protocol(_)) => Err(e),
         Err(e) => {
-            let end = rec.end(format!("failed: {e}"), wall.elapsed().as_secs_f64());
+            let end = rec.end(
+                DryingStatus::Stopped(format!("failed: {e}")),
+                wall.elapsed().as_secs_f64(),
+            );
             let _ = sink.write(&Message::DryingEnd(end));
             let _ = sink.finish();
             Err(e)
@@ -137,7 +141,7 @@ impl Recorder<'_> {
             surface_throat_count: n.surface_throat_count() as u32,
             incidence_convention: INCIDENCE_CONVENTION.into(),
             force_scale_n,
-            regime: self.sim.regime_name().into(),
+            regime: self.scene.liquid.regime,
             seed: self.scene.network.seed,
             keyframe_interval: self.scene.frames.keyframe_interval,
             initial_liquid_mass_kg: self.sim.phase.initial_mass_kg,
@@ -145,12 +149,12 @@ impl Recorder<'_> {
         }
     }
 
-    /// Returns the final status ("dry" or "interrupted").
+    /// Returns the final status (dry or interrupted).
     fn drive(
         &mut self,
         sink: &mut dyn MessageSink,
         observer: &mut dyn Observer,
-    ) -> Result<String, Error> {
+    ) -> Result<DryingStatus, Error> {
         self.emit(sink)?;
         let mut emitted_now = true;
         while !self.sim.is_dry() {
@@ -158,7 +162,7 @@ impl Recorder<'_> {
                 if !emitted_now {
                     self.emit(sink)?;
                 }
-                return Ok("interrupted".into());
+                return Ok(DryingStatus::Interrupted);
             }
             self.sim.step()?;
             if let Some(f) = self.forces.as_mut() {
@@ -188,7 +192,7 @@ impl Recorder<'_> {
                 vapour_solves: self.sim.vapour.solves,
             });
         }
-        Ok("dry".into())
+        Ok(DryingStatus::Dry)
     }
 
     /// Writes one frame of the current state.
@@ -240,7 +244,7 @@ impl Recorder<'_> {
         Ok(())
     }
 
-    fn end(&self, status: String, wall_time_s: f64) -> DryingEnd {
+    fn end(&self, status: DryingStatus, wall_time_s: f64) -> DryingEnd {
         let sim = &self.sim;
         let remaining = sim.phase.remaining_mass_kg();
         let mut effects = vec![EffectCounter {

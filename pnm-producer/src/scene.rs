@@ -85,26 +85,9 @@ pub struct Water {
     pub kinematic_viscosity_m2_s: f64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RegimeKind {
-    /// Capillary pumping: each cluster drains from its widest gas-touching throat.
-    Nonviscous,
-    /// No liquid flow: each meniscus throat drains by its own interface flux.
-    Immobile,
-    /// Poiseuille flow in each cluster (Eq. 2), menisci stationary or moving.
-    Viscous,
-}
-
-impl RegimeKind {
-    pub fn name(self) -> &'static str {
-        match self {
-            RegimeKind::Nonviscous => "nonviscous",
-            RegimeKind::Immobile => "immobile",
-            RegimeKind::Viscous => "viscous",
-        }
-    }
-}
+/// The liquid regime (`liquid.regime`): the protocol's closed set, so the
+/// header carries exactly what the scene says.
+pub use protocol::LiquidRegime as RegimeKind;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

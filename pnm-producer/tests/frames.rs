@@ -145,7 +145,7 @@ fn header_comes_first_and_describes_the_recording() {
         "default f = {}",
         h.force_scale_n
     );
-    assert_eq!(h.regime, "immobile");
+    assert_eq!(h.regime, protocol::LiquidRegime::Immobile);
     assert_eq!(h.seed, 9);
     assert_eq!(h.keyframe_interval, 50);
     assert!(h.initial_liquid_mass_kg > 5e-15 && h.initial_liquid_mass_kg < 7e-15);

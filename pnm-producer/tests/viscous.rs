@@ -381,7 +381,7 @@ fn effects_report_the_meniscus_iteration() {
     );
     assert!(rec.effect("liquid_pressure_factorisation").work >= 1);
     assert!(rec.effect("cluster_labelling").enabled);
-    assert_eq!(rec.header.regime, "viscous");
+    assert_eq!(rec.header.regime, protocol::LiquidRegime::Viscous);
 }
 
 #[test]
@@ -489,8 +489,12 @@ fn non_converging_iteration_stops_cleanly_with_the_output_finalised() {
     assert_eq!(frames, event, "one frame per completed event");
     match sink.messages.last() {
         Some(Message::DryingEnd(e)) => {
-            assert!(e.status.starts_with("failed:"), "{}", e.status);
-            assert!(e.status.contains("meniscus iteration"), "{}", e.status);
+            assert!(e.status.as_str().starts_with("failed:"), "{}", e.status);
+            assert!(
+                e.status.as_str().contains("meniscus iteration"),
+                "{}",
+                e.status
+            );
             assert_eq!(e.events, event);
         }
         other => panic!("last message {other:?}"),

@@ -18,6 +18,7 @@
 //! memory limit) · [`output`] (output
 //! files renamed into place when complete; an output that is an input
 //! refused) · [`stdio`] (text on stdout/stderr, failures as errors) ·
+//! [`status`] (the regime and end states, typed) ·
 //! [`period`] · [`time`].
 
 pub mod codec;
@@ -30,6 +31,7 @@ pub mod messages;
 pub mod output;
 pub mod period;
 pub mod schema;
+pub mod status;
 pub mod stdio;
 pub mod time;
 pub mod topics;
@@ -39,4 +41,5 @@ pub use error::ProtocolError;
 pub use message::{Codec, Message};
 pub use messages::*;
 pub use period::{DryingPeriod, FIRST_PERIOD_MIN_NORMALISED_RATE, PeriodTracker};
+pub use status::{DryingStatus, LiquidRegime, RunStatus};
 pub use transport::{MessageSink, MessageSource, open_sink, open_sink_with, open_source};

@@ -5,6 +5,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::period::DryingPeriod;
+use crate::status::{DryingStatus, LiquidRegime, RunStatus};
 
 /// Semantic version of the wire vocabulary. A reader refuses an unknown major.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
@@ -44,7 +45,7 @@ pub struct RecordingHeader {
     /// The scale `f` of Eq. 11: `F_p = f Σ S_j û_pj`.
     pub force_scale_n: f64,
     /// Liquid regime: "nonviscous", "immobile" or "viscous".
-    pub regime: String,
+    pub regime: LiquidRegime,
     pub seed: u64,
     /// A full force keyframe is written at least every this many frames.
     pub keyframe_interval: u32,
@@ -149,7 +150,7 @@ pub struct DryingEnd {
     /// labelling, …); disabled effects appear with zero work.
     pub effects: Vec<EffectCounter>,
     /// "dry" when the network dried out; otherwise why the run stopped.
-    pub status: String,
+    pub status: DryingStatus,
 }
 
 /// How a bond failed.
@@ -304,5 +305,5 @@ pub struct RunSummary {
     pub wall_time_s: f64,
     pub effects: Vec<EffectCounter>,
     /// "complete", or why the run stopped early.
-    pub status: String,
+    pub status: RunStatus,
 }

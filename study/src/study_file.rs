@@ -13,23 +13,7 @@ use serde::Deserialize;
 use crate::error::{Result, StudyError};
 
 /// The liquid regimes of `liquid.regime` (pnm-producer's scene key).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Deserialize, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Regime {
-    Nonviscous,
-    Immobile,
-    Viscous,
-}
-
-impl Regime {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Nonviscous => "nonviscous",
-            Self::Immobile => "immobile",
-            Self::Viscous => "viscous",
-        }
-    }
-}
+pub use protocol::LiquidRegime as Regime;
 
 /// A number the study table reports for every replay (crack counts of the
 /// replay's `/dem/summary`).

@@ -26,7 +26,9 @@ pub fn header(lattice: [u32; 3], force_scale_n: f64) -> RecordingHeader {
         surface_throat_count: 0,
         incidence_convention: INCIDENCE_CONVENTION.into(),
         force_scale_n,
-        regime: "synthetic".into(),
+        // The forces are made up here; the header must still name one of
+        // the closed set of regimes.
+        regime: protocol::LiquidRegime::Nonviscous,
         seed: 0,
         keyframe_interval: 1,
         initial_liquid_mass_kg: 0.0,

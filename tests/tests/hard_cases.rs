@@ -147,8 +147,12 @@ fn forces_a_thousand_times_the_bond_strength_break_everything_cleanly() {
             // check) or NaN.
             assert_ne!(set[0], ENGINES[0], "{}", run.summary.status);
             assert!(
-                run.summary.status.starts_with("frame 0: ")
-                    && run.summary.status.contains("no quasi-static equilibrium"),
+                run.summary.status.as_str().starts_with("frame 0: ")
+                    && run
+                        .summary
+                        .status
+                        .as_str()
+                        .contains("no quasi-static equilibrium"),
                 "{}",
                 run.summary.status
             );

@@ -83,7 +83,7 @@ fn pipe_file_and_channel_give_identical_cracks() {
     let s = dem_consumer::replay::replay(items, &mat, &mut sink, 1);
     drop(sink);
     drying.join().unwrap();
-    assert_eq!(s.status, dem_consumer::replay::COMPLETE);
+    assert_eq!(s.status, protocol::RunStatus::Complete);
 
     let file = read_all(&via_file);
     let pipe = read_all(&via_pipe);

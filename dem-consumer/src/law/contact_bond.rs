@@ -11,8 +11,8 @@ use protocol::CrackKind;
 
 use super::contact::{ContactLaw, coulomb_cap};
 use super::{
-    Bond, BondKeys, BondLaw, BondPart, BondSlot, ContactPart, LawInputs, PairLoad, PairMotion,
-    positive,
+    Bond, BondKeys, BondLaw, BondPart, BondSlot, ContactPart, KeyError, LawInputs, PairLoad,
+    PairMotion, positive,
 };
 use crate::damping::ViscousTable;
 use crate::vec3::norm;
@@ -62,16 +62,17 @@ impl BondLaw for ContactBond {
     const ADDS_SPRINGS: bool = false;
     type Step = ContactBond;
 
-    fn from_keys(keys: &BondKeys<'_>, at: &LawInputs) -> Result<Self, String> {
+    fn from_keys(keys: &BondKeys<'_>, at: &LawInputs) -> Result<Self, KeyError> {
         let over = keys.number("strength_over_force_scale")?;
         let both = keys.number("strength_n")?;
         let specific = keys.number("normal_strength_n")?.is_some()
             || keys.number("shear_strength_n")?.is_some();
         let (n, s) = match (over, both) {
             (Some(_), Some(_)) => {
-                return Err(
-                    "bond.strength_over_force_scale and bond.strength_n are exclusive".into(),
-                );
+                return Err(KeyError::Exclusive {
+                    first: "bond.strength_over_force_scale".into(),
+                    second: "bond.strength_n".into(),
+                });
             }
             (Some(x), None) if !specific => {
                 let x = positive("bond.strength_over_force_scale", x)?;
@@ -79,7 +80,10 @@ impl BondLaw for ContactBond {
                 (x * f, x * f)
             }
             (Some(_), None) => {
-                return Err("bond.strength_over_force_scale and bond.normal_strength_n/shear_strength_n are exclusive".into());
+                return Err(KeyError::Exclusive {
+                    first: "bond.strength_over_force_scale".into(),
+                    second: "bond.normal_strength_n/shear_strength_n".into(),
+                });
             }
             _ => keys.pair("strength_n", "normal_strength_n", "shear_strength_n")?,
         };

@@ -13,8 +13,8 @@ use protocol::CrackKind;
 
 use super::contact::ContactLaw;
 use super::{
-    Bond, BondKeys, BondLaw, BondPart, BondSlot, ContactPart, LawInputs, PairLoad, PairMotion,
-    Springs, non_negative, positive,
+    Bond, BondKeys, BondLaw, BondPart, BondSlot, ContactPart, KeyError, LawInputs, PairLoad,
+    PairMotion, Springs, non_negative, positive,
 };
 use crate::damping::ViscousTable;
 use crate::lattice::AXES;
@@ -204,7 +204,7 @@ impl BondLaw for ParallelBond {
     const LANES: bool = true;
     type Step = ParallelStep;
 
-    fn from_keys(keys: &BondKeys<'_>, at: &LawInputs) -> Result<Self, String> {
+    fn from_keys(keys: &BondKeys<'_>, at: &LawInputs) -> Result<Self, KeyError> {
         let (kn, ks) = keys.pair(
             "stiffness_n_m3",
             "normal_stiffness_n_m3",
@@ -213,9 +213,16 @@ impl BondLaw for ParallelBond {
         let (sn, ss) = keys.pair("strength_pa", "normal_strength_pa", "shear_strength_pa")?;
         let lambda = keys
             .number("radius_ratio")?
-            .ok_or_else(|| "bond.radius_ratio is required for parallel bonds".to_string())?;
+            .ok_or_else(|| KeyError::Required {
+                key: "radius_ratio".into(),
+                law: "parallel bonds".into(),
+            })?;
         if !(lambda > 0.0 && lambda <= 1.0) {
-            return Err(format!("bond.radius_ratio = {lambda} must be in (0, 1]"));
+            return Err(KeyError::OutOfRange {
+                key: "bond.radius_ratio".into(),
+                value: lambda,
+                allowed: "in (0, 1]",
+            });
         }
         Ok(ParallelBond::new(
             at.particle_radius_m,

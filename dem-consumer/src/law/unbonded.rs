@@ -4,7 +4,8 @@
 use protocol::CrackKind;
 
 use super::{
-    Bond, BondKeys, BondLaw, BondPart, BondSlot, ContactPart, LawInputs, PairLoad, PairMotion,
+    Bond, BondKeys, BondLaw, BondPart, BondSlot, ContactPart, KeyError, LawInputs, PairLoad,
+    PairMotion,
 };
 use crate::damping::ViscousTable;
 use crate::law::contact::ContactLaw;
@@ -22,7 +23,7 @@ impl BondLaw for Unbonded {
     const ADDS_SPRINGS: bool = false;
     type Step = ();
 
-    fn from_keys(_: &BondKeys<'_>, _: &LawInputs) -> Result<Self, String> {
+    fn from_keys(_: &BondKeys<'_>, _: &LawInputs) -> Result<Self, KeyError> {
         Ok(Self)
     }
 

@@ -56,7 +56,7 @@ pub fn header(dims: [u32; 3], force_scale_n: f64) -> RecordingHeader {
         surface_throat_count: 0,
         incidence_convention: protocol::INCIDENCE_CONVENTION.into(),
         force_scale_n,
-        regime: "nonviscous".into(),
+        regime: protocol::LiquidRegime::Nonviscous,
         seed: 0,
         keyframe_interval: 1,
         initial_liquid_mass_kg: 0.0,

@@ -118,7 +118,7 @@ pub fn header(throats: u32) -> RecordingHeader {
         surface_throat_count: 16,
         incidence_convention: INCIDENCE_CONVENTION.into(),
         force_scale_n: 3.5e-7,
-        regime: "nonviscous".into(),
+        regime: protocol::LiquidRegime::Nonviscous,
         seed: 7,
         keyframe_interval: KEYFRAME_EVERY as u32,
         initial_liquid_mass_kg: 1e-15,

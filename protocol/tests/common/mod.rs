@@ -52,7 +52,7 @@ pub fn header(particles: u32) -> RecordingHeader {
         surface_throat_count: 0,
         incidence_convention: INCIDENCE_CONVENTION.into(),
         force_scale_n: 3.5e-7,
-        regime: "nonviscous".into(),
+        regime: protocol::LiquidRegime::Nonviscous,
         seed: u64::MAX,
         keyframe_interval: K as u32,
         initial_liquid_mass_kg: 1.234_567_890_123_456_7e-15,
