@@ -36,6 +36,8 @@ pub struct Dem {
     pub mean_external_force_n: f64,
     /// Intact bonds (the bond law's work per step).
     intact_bonds: u64,
+    /// The bond law's counter in `effects.bond_laws`, found once.
+    bond_effect: Option<usize>,
     hold: RigidBodyHold,
     scratch: Scratch,
     threads: usize,
@@ -145,8 +147,9 @@ impl Dem {
         effects.contacts.enabled = true;
         effects.integration.enabled = true;
         effects.friction.enabled = material.friction > 0.0;
-        if let Some(c) = bond.effect().and_then(|name| effects.bond_law_mut(name)) {
-            c.enabled = true;
+        let bond_effect = bond.effect().and_then(|name| effects.bond_law_index(name));
+        if let Some(i) = bond_effect {
+            effects.bond_laws[i].1.enabled = true;
         }
         effects.viscous_damping.enabled = effect_set.viscous;
         effects.local_damping.enabled = effect_set.local;
@@ -168,6 +171,7 @@ impl Dem {
             time_step_bound: bound,
             mean_external_force_n: 0.0,
             intact_bonds: intact,
+            bond_effect,
             threads,
             pool,
         })
@@ -230,13 +234,8 @@ impl Dem {
         let e = &mut self.effects;
         e.contacts.work += nb;
         e.friction.work += sums.friction_work;
-        if let Some(c) = self
-            .params
-            .bond
-            .effect()
-            .and_then(|name| e.bond_law_mut(name))
-        {
-            c.work += self.intact_bonds;
+        if let Some(i) = self.bond_effect {
+            e.bond_laws[i].1.work += self.intact_bonds;
         }
         if fx.viscous {
             e.viscous_damping.work += nb;

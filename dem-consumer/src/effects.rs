@@ -59,12 +59,9 @@ impl Default for Effects {
 }
 
 impl Effects {
-    /// The counter of the bond law whose effect is `name`.
-    pub fn bond_law_mut(&mut self, name: &str) -> Option<&mut Counter> {
-        self.bond_laws
-            .iter_mut()
-            .find(|(n, _)| *n == name)
-            .map(|(_, c)| c)
+    /// Where in [`Self::bond_laws`] the counter of the effect `name` is.
+    pub fn bond_law_index(&self, name: &str) -> Option<usize> {
+        self.bond_laws.iter().position(|(n, _)| *n == name)
     }
 
     pub fn to_protocol(&self) -> Vec<EffectCounter> {

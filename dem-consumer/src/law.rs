@@ -271,11 +271,25 @@ macro_rules! define_bond {
 }
 for_each_bond_law!(define_bond);
 
-struct Flags;
-impl WithLaw for Flags {
-    type Out = (&'static str, Option<&'static str>, bool, bool, bool);
-    fn run<B: BondLaw>(self, _: &B) -> Self::Out {
-        (B::MODEL, B::EFFECT, B::BONDS, B::MOMENTS, B::GRIPS_CONTACT)
+/// The law's constants, read through the enum.
+struct Traits {
+    effect: Option<&'static str>,
+    bonds: bool,
+    moments: bool,
+    grips_contact: bool,
+}
+
+struct ReadTraits;
+
+impl WithLaw for ReadTraits {
+    type Out = Traits;
+    fn run<B: BondLaw>(self, _: &B) -> Traits {
+        Traits {
+            effect: B::EFFECT,
+            bonds: B::BONDS,
+            moments: B::MOMENTS,
+            grips_contact: B::GRIPS_CONTACT,
+        }
     }
 }
 
@@ -288,25 +302,24 @@ impl WithLaw for SpringsOf {
 }
 
 impl Bond {
-    /// Its `bond.model` value.
-    pub fn model(&self) -> &'static str {
-        self.with(Flags).0
+    fn traits(&self) -> Traits {
+        self.with(ReadTraits)
     }
     /// Its effect counter's name.
     pub fn effect(&self) -> Option<&'static str> {
-        self.with(Flags).1
+        self.traits().effect
     }
     /// Slots start with an intact bond.
     pub fn bonds(&self) -> bool {
-        self.with(Flags).2
+        self.traits().bonds
     }
     /// It carries moments (rotation is integrated by default).
     pub fn carries_moments(&self) -> bool {
-        self.with(Flags).3
+        self.traits().moments
     }
     /// While intact it holds the contact spring in tension, without slip.
     pub fn grips_contact(&self) -> bool {
-        self.with(Flags).4
+        self.traits().grips_contact
     }
     /// The springs an intact bond adds, if it adds any.
     pub fn springs(&self) -> Option<Springs> {

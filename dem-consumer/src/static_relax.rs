@@ -124,6 +124,8 @@ pub use crate::error::{FactorError, StaticError};
 use factor::Factor;
 
 use crate::dem::Dem;
+use std::sync::Arc;
+
 use crate::kernel::BreakEvent;
 use crate::lattice::{AXES, Lattice};
 use crate::law::parallel_bond::BondLoad;
@@ -467,8 +469,9 @@ struct Solver<B: BondLaw> {
     bond: B,
     /// Looked at during every factorisation (set for each frame).
     stop: StopRequest,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
+    /// Column starts of the lower-triangle CSC pattern of `values` (its
+    /// row indices are the factor's, [`Factor::analyse`]).
+    col_ptr: Arc<[usize]>,
     values: Vec<f64>,
     /// Cholesky factor of the reference stiffness `K0` (the preconditioner).
     factor: Option<Factor>,
@@ -596,6 +599,7 @@ impl<B: BondLaw> Solver<B> {
                 col_ptr.push(row_idx.len());
             }
         }
+        let (col_ptr, row_idx): (Arc<[usize]>, Arc<[usize]>) = (col_ptr.into(), row_idx.into());
         let factor = Factor::analyse(&col_ptr, &row_idx)?;
         let p = &dem.params;
         let pair_dir = || PairDir {
@@ -619,7 +623,6 @@ impl<B: BondLaw> Solver<B> {
             stop: StopRequest::NEVER,
             values: vec![0.0; row_idx.len()],
             col_ptr,
-            row_idx,
             factor: Some(factor),
             factored: Vec::new(),
             codes: Vec::new(),
@@ -687,7 +690,7 @@ impl<B: BondLaw> Solver<B> {
         self.assemble(dem);
         let t = std::time::Instant::now();
         let factor = self.factor.as_mut().ok_or(FactorError::Missing)?;
-        let res = factor.factorise(&self.col_ptr, &self.row_idx, &self.values, &self.stop);
+        let res = factor.factorise(&self.values, &self.stop);
         self.counters.factor_time_s += t.elapsed().as_secs_f64();
         self.counters.factorisations += 1;
         res?;

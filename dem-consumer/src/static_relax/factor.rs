@@ -38,6 +38,10 @@ use std::sync::Arc;
 /// Symbolic analysis, numeric values and scratch of the factor.
 pub struct Factor {
     symbolic: Arc<SymbolicCholesky<usize>>,
+    /// The lower-triangle CSC pattern it was analysed for (shared with
+    /// the assembly, and with a factorisation's worker thread).
+    col_ptr: Arc<[usize]>,
+    row_idx: Arc<[usize]>,
     tree: Arc<Tree>,
     values: Vec<f64>,
     scratch: MemBuffer,
@@ -205,6 +209,8 @@ impl Clone for Factor {
     fn clone(&self) -> Self {
         Self {
             symbolic: self.symbolic.clone(),
+            col_ptr: self.col_ptr.clone(),
+            row_idx: self.row_idx.clone(),
             values: self.values.clone(),
             tree: self.tree.clone(),
             scratch: scratch_for(&self.symbolic).expect("allocated once already"),
@@ -218,7 +224,7 @@ impl Clone for Factor {
 
 impl Factor {
     /// Analyse the lower-triangle CSC pattern (`col_ptr`, `row_idx`).
-    pub fn analyse(col_ptr: &[usize], row_idx: &[usize]) -> Result<Self, FactorError> {
+    pub fn analyse(col_ptr: &Arc<[usize]>, row_idx: &Arc<[usize]>) -> Result<Self, FactorError> {
         let ndof = col_ptr.len() - 1;
         let sym = SymbolicSparseColMatRef::new_checked(ndof, ndof, col_ptr, None, row_idx);
         let symbolic = factorize_symbolic_cholesky(
@@ -236,12 +242,20 @@ impl Factor {
             values: vec![0.0; symbolic.len_val()],
             tree: Arc::new(Tree::new(&symbolic)),
             symbolic: Arc::new(symbolic),
+            col_ptr: Arc::clone(col_ptr),
+            row_idx: Arc::clone(row_idx),
             scratch,
             permuted: vec![0.0; ndof],
             sparse_work: Vec::new(),
             ready: false,
             ndof,
         })
+    }
+
+    /// Row indices of the analysed pattern.
+    #[cfg(test)]
+    pub fn row_idx(&self) -> &[usize] {
+        &self.row_idx
     }
 
     /// Number of stored entries of L.
@@ -253,7 +267,8 @@ impl Factor {
         self.ready
     }
 
-    /// Factorise the matrix with this pattern and lower-triangle `values`.
+    /// Factorise the matrix with the analysed pattern and lower-triangle
+    /// `values`.
     ///
     /// The factorisation runs on a worker thread while this one looks at
     /// `stop` every [`STOP_POLL`]: one factorisation is a single call into
@@ -262,13 +277,7 @@ impl Factor {
     /// worker finishes on its own and its result is dropped; the engine then
     /// ends its frame) and leaves the factor not ready. The arithmetic is
     /// the same on any thread, so results do not change.
-    pub fn factorise(
-        &mut self,
-        col_ptr: &[usize],
-        row_idx: &[usize],
-        values: &[f64],
-        stop: &StopRequest,
-    ) -> Result<(), FactorError> {
+    pub fn factorise(&mut self, values: &[f64], stop: &StopRequest) -> Result<(), FactorError> {
         self.ready = false;
         if self.values.len() != self.symbolic.len_val() {
             // An abandoned factorisation took the buffers with it.
@@ -277,7 +286,10 @@ impl Factor {
         }
         let n = self.ndof;
         let symbolic = Arc::clone(&self.symbolic);
-        let (col_ptr, row_idx, matrix) = (col_ptr.to_vec(), row_idx.to_vec(), values.to_vec());
+        let (col_ptr, row_idx) = (Arc::clone(&self.col_ptr), Arc::clone(&self.row_idx));
+        // The worker may outlive this call (a stop abandons it): it owns a
+        // copy of the values.
+        let matrix = values.to_vec();
         let mut l_values = std::mem::take(&mut self.values);
         let mut scratch = std::mem::replace(&mut self.scratch, MemBuffer::new(StackReq::EMPTY));
         let (tx, rx) = std::sync::mpsc::channel();

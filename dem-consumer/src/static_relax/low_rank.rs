@@ -554,7 +554,8 @@ mod tests {
         let mut k_asm = vec![0.0; ndof];
         for col in 0..ndof {
             for at in s.col_ptr[col]..s.col_ptr[col + 1] {
-                let (row, v) = (s.row_idx[at], s.values[at]);
+                let row_idx = s.factor.as_ref().unwrap().row_idx();
+                let (row, v) = (row_idx[at], s.values[at]);
                 k_asm[row] += v * x[col];
                 if row != col {
                     k_asm[col] += v * x[row];
