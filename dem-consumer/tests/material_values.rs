@@ -30,23 +30,24 @@ fn row13_a_material_radius_that_is_nan_or_not_positive_is_refused_by_key() {
         "seed material changed"
     );
     std::fs::write(d.join("old.mcap"), OLD).unwrap();
+    // A replay of the input with `material` to old.mcap.
+    let replay = |material: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "--input",
+            input.to_str().unwrap(),
+            "--material",
+            material.to_str().unwrap(),
+            "--out",
+            "old.mcap",
+            "--quiet",
+        ];
+        args.extend(extra);
+        run_in(BIN, &args, &d)
+    };
     for (value, shown) in [("nan", "NaN"), ("inf", "inf"), ("-1", "-1"), ("0", "0")] {
         // Through --set.
-        let o = run_in(
-            BIN,
-            &[
-                "--input",
-                input.to_str().unwrap(),
-                "--material",
-                alumina.to_str().unwrap(),
-                "--set",
-                &format!("particle_radius_m={value}"),
-                "--out",
-                "old.mcap",
-                "--quiet",
-            ],
-            &d,
-        );
+        let set = format!("particle_radius_m={value}");
+        let o = replay(&alumina, &["--set", &set]);
         fails(
             &o,
             2,
@@ -65,19 +66,7 @@ fn row13_a_material_radius_that_is_nan_or_not_positive_is_refused_by_key() {
             ),
         )
         .unwrap();
-        let o = run_in(
-            BIN,
-            &[
-                "--input",
-                input.to_str().unwrap(),
-                "--material",
-                file.to_str().unwrap(),
-                "--out",
-                "old.mcap",
-                "--quiet",
-            ],
-            &d,
-        );
+        let o = replay(&file, &[]);
         fails(
             &o,
             2,

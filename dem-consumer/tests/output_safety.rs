@@ -486,9 +486,9 @@ fn row14_threads_are_capped_at_a_multiple_of_the_cores() {
     let d = dir("threads");
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let max = (8 * cores).to_string();
-    for n in ["100000", "0", &(8 * cores + 1).to_string()] {
-        let t0 = std::time::Instant::now();
-        let o = Command::new(BIN)
+    // Not `consumer`: it fixes --threads.
+    let with_threads = |n: &str, extra: &[&str]| {
+        Command::new(BIN)
             .args([
                 "--material",
                 &material(),
@@ -498,25 +498,18 @@ fn row14_threads_are_capped_at_a_multiple_of_the_cores() {
                 "x.mcap",
             ])
             .args(["--threads", n])
+            .args(extra)
             .current_dir(&d)
             .output()
-            .unwrap();
+            .unwrap()
+    };
+    for n in ["100000", "0", &(8 * cores + 1).to_string()] {
+        let t0 = std::time::Instant::now();
+        let o = with_threads(n, &[]);
         fails(&o, 2, &[&format!("--threads {n}"), &format!("1 to {max}")]);
         assert!(t0.elapsed() < Duration::from_secs(5));
         assert!(!d.join("x.mcap").exists());
     }
-    let o = Command::new(BIN)
-        .args([
-            "--material",
-            &material(),
-            "--input",
-            "in.mcap",
-            "--out",
-            "x.mcap",
-        ])
-        .args(["--threads", &max, "--quiet"])
-        .current_dir(&d)
-        .output()
-        .unwrap();
+    let o = with_threads(&max, &["--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
