@@ -6,9 +6,10 @@
 //! solves to reach 10⁻¹² of the load). Anderson mixing (Walker & Ni 2011,
 //! type II, memory [`DEPTH`]) extrapolates from the last few iterates:
 //! `x⁺ = x + f − (ΔX + ΔF) γ`, `γ = argmin ‖f − ΔF γ‖`, `f = G(x) − x`.
-//! The history is cleared whenever the set of frictional contacts
-//! changes (a contact opens or closes, a bond breaks), because the map is
-//! then a different one.
+//! The history is cleared at the start of every break round (a broken
+//! bond makes the map a different one); clearing it also whenever a
+//! contact changes state (opens, closes, sticks or slips) costs 13 % more
+//! solves on the 10×10×20 Table 2 frames (docs/notes/2026-12-22-break-round-probes.md).
 
 /// Number of past differences kept.
 pub const DEPTH: usize = 5;

@@ -44,6 +44,9 @@ struct Outcome {
     normal: u64,
     shear: u64,
     dem_steps: u64,
+    /// Frames replayed, and those that ended before their tolerance.
+    frames: usize,
+    unconverged: usize,
     /// Saturation at which each broken bond broke, by bond id.
     break_saturation: BTreeMap<u32, (f64, CrackKind)>,
     final_displacement_m: Vec<[f64; 3]>,
@@ -57,6 +60,11 @@ fn outcome(path: &Path, wall_s: f64) -> Outcome {
         normal: 0,
         shear: 0,
         dem_steps: 0,
+        frames: msgs
+            .iter()
+            .filter(|m| matches!(m, Message::Equilibrium(_)))
+            .count(),
+        unconverged: unconverged_frames(&msgs),
         break_saturation: BTreeMap::new(),
         final_displacement_m: Vec::new(),
         drying_time_s: 0.0,
@@ -349,11 +357,12 @@ fn main() {
         lattice[0], lattice[1], lattice[2]
     );
     println!(
-        "{:<14} {:<44} {:>8} {:>10} {:>7} {:>7} {:>10} {:>10} {:>10}",
+        "{:<14} {:<44} {:>8} {:>10} {:>11} {:>7} {:>7} {:>10} {:>10} {:>10}",
         "knob",
         "setting",
         "wall s",
         "DEM steps",
+        "unconverged",
         "normal",
         "shear",
         "crack set",
@@ -364,11 +373,12 @@ fn main() {
     for (s, o) in &results {
         let set_err = crack_set_error(o, reference);
         println!(
-            "{:<14} {:<44} {:>8.1} {:>10} {:>7} {:>7} {:>10.3} {:>10.4} {:>10.3e}",
+            "{:<14} {:<44} {:>8.1} {:>10} {:>11} {:>7} {:>7} {:>10.3} {:>10.4} {:>10.3e}",
             s.knob,
             s.label,
             o.wall_s,
             o.dem_steps,
+            format!("{}/{}", o.unconverged, o.frames),
             o.normal,
             o.shear,
             set_err,
@@ -382,7 +392,8 @@ fn main() {
         );
     }
     println!(
-        "(crack set = bonds broken in one run but not the other / reference cracks; \
+        "(unconverged = frames that ended at the step cap, not at the tolerance, / frames; \
+         crack set = bonds broken in one run but not the other / reference cracks; \
          |ΔS| brk = mean difference of the saturation at break; disp L2 = relative L2 \
          error of the final displacement field; drying time is {:.4e} s in every row)",
         reference.drying_time_s
