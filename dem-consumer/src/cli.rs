@@ -16,7 +16,7 @@ use protocol::output::End;
 use protocol::stdio::eprint;
 use protocol::{Message, MessageSink, RunSummary};
 
-use crate::error::DemError;
+use crate::error::{DemError, InputError};
 use crate::material::MaterialSource;
 use crate::progress::{self, ProgressSink};
 use crate::replay::{replay_with, source_items};
@@ -241,7 +241,7 @@ impl protocol::MessageSource for Peeked {
 }
 
 /// What the reader hands each replay.
-type Item = Result<Message, String>;
+type Item = Result<Message, InputError>;
 
 /// Receive with a timeout so that a replay waiting for input still notices
 /// an interrupt.
@@ -254,7 +254,7 @@ fn channel_items(rx: Receiver<Item>) -> impl Iterator<Item = Item> {
         loop {
             if protocol::interrupt::requested() {
                 stopped = true;
-                return Some(Err("interrupted by signal".into()));
+                return Some(Err(InputError::Interrupted));
             }
             match rx.recv_timeout(Duration::from_millis(100)) {
                 Ok(item) => {

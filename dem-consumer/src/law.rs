@@ -342,7 +342,8 @@ impl Bond {
     }
 }
 
-/// Why a bond law refused its keys (the caller adds the material file).
+/// Why a material key was refused: a bond law's own keys, and the range
+/// checks every material key shares (the caller adds the material file).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum KeyError {
     #[error("bond.{key} must be a number, got {got}")]

@@ -54,6 +54,7 @@ mod timestep;
 pub mod vec3;
 
 pub use dem::Dem;
-pub use error::DemError;
+pub use error::{DemError, InputError, MaterialError};
 pub use lattice::Lattice;
+pub use law::KeyError;
 pub use material::{Material, MaterialSource};

@@ -10,8 +10,8 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::error::DemError;
-use crate::law::{Bond, BondKeys, LawInputs};
+use crate::error::{DemError, MaterialError};
+use crate::law::{Bond, BondKeys, KeyError, LawInputs, non_negative, positive};
 
 /// A material file as written. Every table is `deny_unknown_fields`.
 #[derive(Debug, Clone, Deserialize)]
@@ -277,7 +277,7 @@ impl MaterialSource {
         )
         .map_err(|e| DemError::Material {
             path: path.display().to_string(),
-            reason: e.to_string(),
+            reason: MaterialError::Read(e),
         })?;
         let stem = path
             .file_stem()
@@ -288,18 +288,16 @@ impl MaterialSource {
 
     /// Parse TOML text; `default_name` is used when the file has no `name`.
     pub fn parse(path: &str, default_name: &str, text: &str) -> Result<Self, DemError> {
-        let table: toml::Table = text
-            .parse()
-            .map_err(|e: toml::de::Error| DemError::Material {
-                path: path.into(),
-                reason: e.to_string(),
-            })?;
+        let table: toml::Table = text.parse().map_err(|e| DemError::Material {
+            path: path.into(),
+            reason: MaterialError::Syntax(e),
+        })?;
         let name = match table.get("name") {
             Some(toml::Value::String(s)) => s.clone(),
             Some(other) => {
                 return Err(DemError::Material {
                     path: path.into(),
-                    reason: format!("name must be a string, got {other}"),
+                    reason: MaterialError::NameNotAString(other.clone()),
                 });
             }
             None => default_name.to_string(),
@@ -319,10 +317,7 @@ impl MaterialSource {
     pub fn set(&mut self, assignment: &str) -> Result<(), DemError> {
         let (key, value) = assignment
             .split_once('=')
-            .ok_or_else(|| DemError::Material {
-                path: self.path.clone(),
-                reason: format!("override {assignment:?} is not of the form dotted.key=value"),
-            })?;
+            .ok_or_else(|| self.error(MaterialError::NotAnAssignment(assignment.into())))?;
         self.set_value(key.trim(), value.trim())
     }
 
@@ -332,10 +327,7 @@ impl MaterialSource {
             .unwrap_or_else(|_| toml::Value::String(value.to_string()));
         let parts: Vec<&str> = key.split('.').collect();
         if parts.iter().any(|p| p.is_empty()) {
-            return Err(DemError::Material {
-                path: self.path.clone(),
-                reason: format!("override key {key:?} has an empty component"),
-            });
+            return Err(self.error(MaterialError::EmptyKeyPart(key.into())));
         }
         let mut table = &mut self.table;
         for part in &parts[..parts.len() - 1] {
@@ -347,7 +339,10 @@ impl MaterialSource {
                 _ => {
                     return Err(DemError::Material {
                         path: self.path.clone(),
-                        reason: format!("override {key:?}: {part:?} is not a table"),
+                        reason: MaterialError::NotATable {
+                            key: key.into(),
+                            part: part.to_string(),
+                        },
                     });
                 }
             };
@@ -359,9 +354,12 @@ impl MaterialSource {
             self.name = s;
         }
         // Reject unknown keys and wrong types at once, naming the override.
-        self.file().map_err(|e| DemError::Material {
-            path: self.path.clone(),
-            reason: format!("after override {key}={value}: {e}"),
+        self.file().map_err(|e| {
+            self.error(MaterialError::AfterOverride {
+                key: key.into(),
+                value: value.into(),
+                source: Box::new(e),
+            })
         })?;
         Ok(())
     }
@@ -371,25 +369,27 @@ impl MaterialSource {
             .table
             .clone()
             .try_into()
-            .map_err(|e: toml::de::Error| DemError::Material {
-                path: self.path.clone(),
-                reason: e.to_string().trim().to_string(),
-            })?;
-        let err = |reason: String| DemError::Material {
-            path: self.path.clone(),
-            reason,
-        };
+            .map_err(|e| self.error(MaterialError::Schema(e)))?;
         if !crate::law::MODELS.contains(&f.bond.model.as_str()) {
-            let e = crate::law::KeyError::UnknownModel {
-                model: f.bond.model.clone(),
-                known: crate::law::MODELS.join(", "),
-            };
-            return Err(err(e.to_string()));
+            return Err(self.error(
+                KeyError::UnknownModel {
+                    model: f.bond.model.clone(),
+                    known: crate::law::MODELS.join(", "),
+                }
+                .into(),
+            ));
         }
         for key in f.bond.keys.keys() {
-            crate::law::known_bond_key(key).map_err(|e| err(e.to_string()))?;
+            crate::law::known_bond_key(key).map_err(|e| self.error(e.into()))?;
         }
         Ok(f)
+    }
+
+    fn error(&self, reason: MaterialError) -> DemError {
+        DemError::Material {
+            path: self.path.clone(),
+            reason,
+        }
     }
 
     /// Checks every value that does not depend on a recording (all but the
@@ -400,7 +400,7 @@ impl MaterialSource {
         // The file's own radius and a unit force scale stand in for the
         // recording's: they pass the checks that compare with it.
         let radius = match f.particle_radius_m {
-            Some(r) => positive(&self.path, "particle_radius_m", r)?,
+            Some(r) => positive("particle_radius_m", r).map_err(|e| self.error(e.into()))?,
             None => 1.0,
         };
         resolve(&f, &self.name, &self.path, radius, 1.0).map(|_| ())
@@ -418,28 +418,6 @@ impl MaterialSource {
     }
 }
 
-fn positive(path: &str, key: &str, v: f64) -> Result<f64, DemError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(DemError::Material {
-            path: path.into(),
-            reason: format!("{key} = {v} must be a positive finite number"),
-        })
-    }
-}
-
-fn non_negative(path: &str, key: &str, v: f64) -> Result<f64, DemError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(DemError::Material {
-            path: path.into(),
-            reason: format!("{key} = {v} must be a finite number ≥ 0"),
-        })
-    }
-}
-
 fn resolve(
     f: &MaterialFile,
     name: &str,
@@ -447,10 +425,6 @@ fn resolve(
     header_radius_m: f64,
     force_scale_n: f64,
 ) -> Result<Material, DemError> {
-    let err = |reason: String| DemError::Material {
-        path: path.into(),
-        reason,
-    };
     if let Some(r) = f.particle_radius_m {
         // Exact comparison up to round-off of a decimal literal.
         if (r - header_radius_m).abs() > 1e-9 * header_radius_m.abs() {
@@ -459,90 +433,82 @@ fn resolve(
             )));
         }
     }
-    positive(path, "density_kg_m3", f.density_kg_m3)?;
-    positive(
-        path,
-        "contact.normal_stiffness_n_m",
-        f.contact.normal_stiffness_n_m,
-    )?;
-    positive(
-        path,
-        "contact.shear_stiffness_n_m",
-        f.contact.shear_stiffness_n_m,
-    )?;
-    non_negative(path, "contact.friction", f.contact.friction)?;
-    non_negative(path, "damping.ratio", f.damping.ratio)?;
-    let alpha = non_negative(
-        path,
-        "damping.local_coefficient",
-        f.damping.local_coefficient,
-    )?;
-    if alpha >= 1.0 {
-        return Err(err(format!(
-            "damping.local_coefficient = {alpha} must be below 1"
-        )));
-    }
-    let b = &f.bond;
-    let bond = Bond::from_keys(
-        &b.model,
-        &BondKeys { table: &b.keys },
-        &LawInputs {
+    let checked = || -> Result<Material, MaterialError> {
+        positive("density_kg_m3", f.density_kg_m3)?;
+        positive(
+            "contact.normal_stiffness_n_m",
+            f.contact.normal_stiffness_n_m,
+        )?;
+        positive("contact.shear_stiffness_n_m", f.contact.shear_stiffness_n_m)?;
+        non_negative("contact.friction", f.contact.friction)?;
+        non_negative("damping.ratio", f.damping.ratio)?;
+        let alpha = non_negative("damping.local_coefficient", f.damping.local_coefficient)?;
+        if alpha >= 1.0 {
+            return Err(KeyError::OutOfRange {
+                key: "damping.local_coefficient".into(),
+                value: alpha,
+                allowed: "below 1",
+            }
+            .into());
+        }
+        let b = &f.bond;
+        let bond = Bond::from_keys(
+            &b.model,
+            &BondKeys { table: &b.keys },
+            &LawInputs {
+                particle_radius_m: header_radius_m,
+                force_scale_n,
+            },
+        )?;
+        if b.created == BondCreation::SaturatedEquilibrium && !bond.carries_moments() {
+            return Err(MaterialError::CreatedNeedsParallel);
+        }
+        let r = &f.relaxation;
+        non_negative("relaxation.tolerance", r.tolerance)?;
+        if r.max_steps == 0 {
+            return Err(MaterialError::Zero("relaxation.max_steps"));
+        }
+        if r.check_interval == 0 {
+            return Err(MaterialError::Zero("relaxation.check_interval"));
+        }
+        let safety = positive("relaxation.safety_factor", r.safety_factor)?;
+        if safety > 1.0 {
+            return Err(MaterialError::SafetyAboveOne(safety));
+        }
+        positive("relaxation.mass_scaling", r.mass_scaling)?;
+        if r.load_ramp_steps > r.max_steps {
+            return Err(MaterialError::RampLongerThanFrame {
+                ramp: r.load_ramp_steps,
+                max: r.max_steps,
+            });
+        }
+        Ok(Material {
+            name: name.to_string(),
             particle_radius_m: header_radius_m,
-            force_scale_n,
-        },
-    )
-    .map_err(|e| err(e.to_string()))?;
-    if b.created == BondCreation::SaturatedEquilibrium && !bond.carries_moments() {
-        return Err(err(
-            "bond.created = \"saturated_equilibrium\" needs bond.model = \"parallel\" \
-             (contact bonds are made unloaded, as the paper's soft gel is)"
-                .into(),
-        ));
-    }
-    let r = &f.relaxation;
-    non_negative(path, "relaxation.tolerance", r.tolerance)?;
-    if r.max_steps == 0 {
-        return Err(err("relaxation.max_steps must be at least 1".into()));
-    }
-    if r.check_interval == 0 {
-        return Err(err("relaxation.check_interval must be at least 1".into()));
-    }
-    let safety = positive(path, "relaxation.safety_factor", r.safety_factor)?;
-    if safety > 1.0 {
-        return Err(err(format!(
-            "relaxation.safety_factor = {safety} must not exceed 1 (the stability limit)"
-        )));
-    }
-    positive(path, "relaxation.mass_scaling", r.mass_scaling)?;
-    if r.load_ramp_steps > r.max_steps {
-        return Err(err(format!(
-            "relaxation.load_ramp_steps = {} exceeds relaxation.max_steps = {}: \
-             a frame would end before its full load is applied",
-            r.load_ramp_steps, r.max_steps
-        )));
-    }
-    Ok(Material {
-        name: name.to_string(),
-        particle_radius_m: header_radius_m,
-        density_kg_m3: f.density_kg_m3,
-        normal_stiffness_n_m: f.contact.normal_stiffness_n_m,
-        shear_stiffness_n_m: f.contact.shear_stiffness_n_m,
-        friction: f.contact.friction,
-        damping_kind: f.damping.kind,
-        damping_ratio: f.damping.ratio,
-        local_damping: alpha,
-        bond,
-        bond_created: b.created,
-        rotation: f.effects.rotation.unwrap_or(bond.carries_moments()),
-        tolerance: r.tolerance,
-        max_steps: r.max_steps,
-        check_interval: r.check_interval,
-        safety_factor: safety,
-        mass_scaling: r.mass_scaling,
-        load_ramp_steps: r.load_ramp_steps,
-        snapshot_every_frames: f.outputs.snapshot_every_frames,
-        snapshot_last: f.outputs.snapshot_last,
-        engine: r.engine,
+            density_kg_m3: f.density_kg_m3,
+            normal_stiffness_n_m: f.contact.normal_stiffness_n_m,
+            shear_stiffness_n_m: f.contact.shear_stiffness_n_m,
+            friction: f.contact.friction,
+            damping_kind: f.damping.kind,
+            damping_ratio: f.damping.ratio,
+            local_damping: alpha,
+            bond,
+            bond_created: b.created,
+            rotation: f.effects.rotation.unwrap_or(bond.carries_moments()),
+            tolerance: r.tolerance,
+            max_steps: r.max_steps,
+            check_interval: r.check_interval,
+            safety_factor: safety,
+            mass_scaling: r.mass_scaling,
+            load_ramp_steps: r.load_ramp_steps,
+            snapshot_every_frames: f.outputs.snapshot_every_frames,
+            snapshot_last: f.outputs.snapshot_last,
+            engine: r.engine,
+        })
+    };
+    checked().map_err(|reason| DemError::Material {
+        path: path.into(),
+        reason,
     })
 }
 

@@ -7,10 +7,11 @@
 //! `EquilibriumReport`, one `FrameCrackCounts` and, when due, a
 //! `ContactForceSnapshot` (frames whose `seq` is a multiple of
 //! `outputs.snapshot_every_frames`, and the last frame if
-//! `outputs.snapshot_last`); finally one `RunSummary` whose `status` is
-//! "complete" or why the run stopped. Whatever was computed before an error
-//! is written and the output is finalised. When writing the output fails,
-//! the summary returned (not the one written) says so.
+//! `outputs.snapshot_last`); finally one `RunSummary` whose `status`
+//! (complete, interrupted, or failed with the reason) is set where the run
+//! stops. Whatever was computed before an error is written and the output
+//! is finalised. When writing the output fails, the summary returned (not
+//! the one written) says so.
 
 use std::time::Instant;
 
@@ -21,7 +22,7 @@ use protocol::{
 
 use crate::bond_creation::create_in_saturated_equilibrium;
 use crate::dem::Dem;
-use crate::error::DemError;
+use crate::error::{DemError, InputError};
 use crate::frame::{apply, lattice_from_header};
 use crate::kernel::BreakEvent;
 use crate::material::{BondCreation, EngineKind, MaterialSource};
@@ -30,7 +31,7 @@ use crate::relax::{Engine, Relaxation, StopRequest};
 /// Turn a protocol source into the replay's input, stopping at the first error.
 pub fn source_items(
     src: &mut dyn MessageSource,
-) -> impl Iterator<Item = Result<Message, String>> + '_ {
+) -> impl Iterator<Item = Result<Message, InputError>> + '_ {
     let mut failed = false;
     std::iter::from_fn(move || {
         if failed {
@@ -40,7 +41,7 @@ pub fn source_items(
             Ok(m) => Some(Ok(m)),
             Err(e) => {
                 failed = true;
-                Some(Err(format!("input error: {e}")))
+                Some(Err(e.into()))
             }
         }
     })
@@ -58,12 +59,12 @@ struct Running {
     last_snapshot_seq: Option<u64>,
 }
 
-/// Replay `input` against `material` (an `Err` item ends the input; its
-/// text becomes the run's status), writing to `sink`; returns the summary
-/// that was written last. Never panics on bad input: errors end the run
-/// with a status naming them.
+/// Replay `input` against `material` (an `Err` item ends the input and
+/// becomes the run's status), writing to `sink`; returns the summary that
+/// was written last. Never panics on bad input: errors end the run with a
+/// status naming them.
 pub fn replay(
-    input: impl Iterator<Item = Result<Message, String>>,
+    input: impl Iterator<Item = Result<Message, InputError>>,
     material: &MaterialSource,
     sink: &mut dyn MessageSink,
     threads: usize,
@@ -75,7 +76,7 @@ pub fn replay(
 /// (`wall_time_s`, every `effects[].time_s`) are written as 0, so that the
 /// same input gives a byte-identical output file.
 pub fn replay_with(
-    input: impl Iterator<Item = Result<Message, String>>,
+    input: impl Iterator<Item = Result<Message, InputError>>,
     material: &MaterialSource,
     sink: &mut dyn MessageSink,
     threads: usize,
@@ -83,13 +84,13 @@ pub fn replay_with(
 ) -> RunSummary {
     let t0 = Instant::now();
     let mut run: Option<Running> = None;
-    let mut status: Option<String> = None;
+    let mut status: Option<RunStatus> = None;
     let mut header_seen = false;
     for item in input {
         let msg = match item {
             Ok(m) => m,
             Err(e) => {
-                status = Some(e);
+                status = Some(RunStatus::from(&e));
                 break;
             }
         };
@@ -129,21 +130,21 @@ pub fn replay_with(
             | Message::Summary(_) => Ok(()),
         };
         if let Err(e) = result {
-            status = Some(e.to_string());
+            status = Some(RunStatus::from(&e));
             break;
         }
     }
     if status.is_none() && !header_seen {
-        status = Some("the recording has no header".into());
+        status = Some(RunStatus::Failed("the recording has no header".into()));
     }
     if status.is_none() && run.as_ref().is_some_and(|r| r.frames == 0) {
-        status = Some(format!(
+        status = Some(RunStatus::Failed(format!(
             "the recording has no force frames ({}): nothing to relax (a consumer's output, a \
              visualisation file, or a drying run with output.forces = false?)",
             protocol::topics::FORCES
-        ));
+        )));
     }
-    let mut status = status.map_or(RunStatus::Complete, RunStatus::from);
+    let mut status = status.unwrap_or(RunStatus::Complete);
     if let Some(r) = run.as_mut()
         && r.dem.material.snapshot_last
         && r.last_seq.is_some()

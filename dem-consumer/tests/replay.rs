@@ -4,7 +4,7 @@
 mod common;
 
 use common::*;
-use dem_consumer::{Dem, Lattice};
+use dem_consumer::{Dem, InputError, Lattice};
 use protocol::{DryingPeriod, ForceUpdate, Message};
 
 fn zero_frames(dims: [u32; 3], n: u64) -> Vec<Message> {
@@ -294,11 +294,14 @@ fn bad_input_ends_the_run_with_a_clear_status_and_keeps_the_records() {
         s.status
     );
     // Truncated recording: what is complete is processed, then the reason.
-    let mut items: Vec<Result<Message, String>> =
+    let mut items: Vec<Result<Message, InputError>> =
         zero_frames([3, 3, 3], 3).into_iter().map(Ok).collect();
-    items.push(Err(
-        "input error: recording truncated after message 4".into()
-    ));
+    items.push(Err(protocol::ProtocolError::Truncated {
+        path: "recording.mcap".into(),
+        after: 4,
+        reason: "the last chunk is incomplete".into(),
+    }
+    .into()));
     let (_, s) = run_items(items, &mat, 1);
     assert_eq!(s.frames, 3);
     assert!(s.status.as_str().contains("truncated"), "{}", s.status);

@@ -89,6 +89,7 @@ impl PolyData {
 /// Writes `data` as an ASCII `.vtp` file.
 pub fn write_vtp(path: &Path, data: &PolyData) -> Result<()> {
     let bad = |reason: String| InspectError::recording(path.display(), reason);
+    let non_finite = |e: NonFinite| bad(e.to_string());
     let n = data.points.len();
     for (what, arrays, count) in [
         ("point", &data.point_data, n),
@@ -122,7 +123,7 @@ pub fn write_vtp(path: &Path, data: &PolyData) -> Result<()> {
     if !data.field_data.is_empty() {
         o.push_str("<FieldData>\n");
         for a in &data.field_data {
-            array(&mut o, a, Some(1)).map_err(&bad)?;
+            array(&mut o, a, Some(1)).map_err(non_finite)?;
         }
         o.push_str("</FieldData>\n");
     }
@@ -139,12 +140,12 @@ pub fn write_vtp(path: &Path, data: &PolyData) -> Result<()> {
     ] {
         let _ = writeln!(o, "<{tag}>");
         for a in arrays {
-            array(&mut o, a, None).map_err(&bad)?;
+            array(&mut o, a, None).map_err(non_finite)?;
         }
         let _ = writeln!(o, "</{tag}>");
     }
     o.push_str("<Points>\n");
-    array(&mut o, &DataArray::vectors("Points", &data.points), None).map_err(&bad)?;
+    array(&mut o, &DataArray::vectors("Points", &data.points), None).map_err(non_finite)?;
     o.push_str("</Points>\n");
     let verts: Vec<i32> = (0..data.vert_count() as i32).collect();
     cells(&mut o, "Verts", &verts, 1);
@@ -167,7 +168,20 @@ fn cells(o: &mut String, tag: &str, connectivity: &[i32], per_cell: usize) {
     let _ = writeln!(o, "</{tag}>");
 }
 
-fn array(o: &mut String, a: &DataArray, tuples: Option<usize>) -> std::result::Result<(), String> {
+/// A value VTK's ASCII format cannot carry.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{array} value {index} is {value}, which VTK ASCII cannot carry")]
+struct NonFinite {
+    array: String,
+    index: usize,
+    value: f64,
+}
+
+fn array(
+    o: &mut String,
+    a: &DataArray,
+    tuples: Option<usize>,
+) -> std::result::Result<(), NonFinite> {
     let _ = write!(
         o,
         "<DataArray type=\"{}\" Name=\"{}\" NumberOfComponents=\"{}\"",
@@ -189,10 +203,11 @@ fn array(o: &mut String, a: &DataArray, tuples: Option<usize>) -> std::result::R
         Values::F64(v) => {
             for (i, x) in v.iter().enumerate() {
                 if !x.is_finite() {
-                    return Err(format!(
-                        "{} value {i} is {x}, which VTK ASCII cannot carry",
-                        a.name
-                    ));
+                    return Err(NonFinite {
+                        array: a.name.clone(),
+                        index: i,
+                        value: *x,
+                    });
                 }
                 let _ = write!(o, "{x:e}");
                 sep(o);

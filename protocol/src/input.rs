@@ -84,15 +84,33 @@ pub fn memory_limit() -> Option<(u64, &'static str)> {
     limits.into_iter().min_by_key(|(b, _)| *b)
 }
 
+/// A memory need refused by [`check_memory`]: what needs it, how much,
+/// and the limit it exceeds.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "{what} needs about {} of memory, more than {limit_source} of {}",
+    human_bytes(*.need_bytes),
+    human_bytes(*.limit_bytes)
+)]
+pub struct MemoryError {
+    /// What the memory is for (the caller's words).
+    pub what: String,
+    pub need_bytes: u64,
+    pub limit_bytes: u64,
+    /// What sets the limit ([`memory_limit`]).
+    pub limit_source: &'static str,
+}
+
 /// Refuses a need of `bytes` (what `for_what` implies) larger than
 /// [`memory_limit`], naming both figures; `Ok` when no limit is known.
-pub fn check_memory(bytes: u64, for_what: &str) -> Result<(), String> {
+pub fn check_memory(bytes: u64, for_what: &str) -> Result<(), MemoryError> {
     match memory_limit() {
-        Some((limit, source)) if bytes > limit => Err(format!(
-            "{for_what} needs about {} of memory, more than {source} of {}",
-            human_bytes(bytes),
-            human_bytes(limit)
-        )),
+        Some((limit, source)) if bytes > limit => Err(MemoryError {
+            what: for_what.to_string(),
+            need_bytes: bytes,
+            limit_bytes: limit,
+            limit_source: source,
+        }),
         _ => Ok(()),
     }
 }

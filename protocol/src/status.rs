@@ -73,6 +73,8 @@ impl RunStatus {
     }
 }
 
+/// The wire text read back (a replay builds its status typed where it
+/// stops; the text is all a recording carries).
 impl From<String> for RunStatus {
     fn from(s: String) -> Self {
         if s == Self::COMPLETE {

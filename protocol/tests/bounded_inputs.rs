@@ -52,7 +52,9 @@ fn row9_memory_needs_are_checked_against_the_limit() {
     let (limit, source) = memory_limit().expect("Linux reports its memory");
     assert!(limit > 0 && !source.is_empty());
     assert!(check_memory(1 << 20, "a small run").is_ok());
-    let err = check_memory(u64::MAX, "a forged lattice").unwrap_err();
+    let err = check_memory(u64::MAX, "a forged lattice")
+        .unwrap_err()
+        .to_string();
     assert!(
         err.starts_with("a forged lattice needs about 16777216.0 TiB of memory, more than ")
             && err.contains(&human_bytes(limit)),

@@ -124,7 +124,7 @@ fn row5_chunking_values() {
         "1.5MiB",
         "18446744073709551615MiB",
     ] {
-        let err = Chunking::parse(bad).unwrap_err();
+        let err = Chunking::parse(bad).unwrap_err().to_string();
         assert!(
             err.contains("frame") && err.contains("256 MiB"),
             "{bad}: {err}"

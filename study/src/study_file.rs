@@ -229,7 +229,7 @@ impl Study {
         let out_dir = normalise(&base.join(&raw.output.dir));
 
         let scenes = input_files(&raw.drying.scenes, base, "drying.scenes", &invalid)?;
-        let seeds = seeds(&raw.drying.seeds).map_err(|r| invalid("drying.seeds", r))?;
+        let seeds = seeds(&raw.drying.seeds).map_err(|e| invalid("drying.seeds", e.to_string()))?;
         if raw.drying.regimes.is_empty() {
             return Err(invalid(
                 "drying.regimes",
@@ -491,38 +491,60 @@ fn overrides(
     Ok(())
 }
 
+/// What `drying.seeds` may be, for its errors.
+const SEEDS_ALLOWED: &str =
+    "expected a list of seeds ([1, 2, 3]) or a range ({ first = 1, last = 10 })";
+
+/// Why a `drying.seeds` value was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+enum SeedsError {
+    #[error("{0} is not a non-negative integer; {allowed}", allowed = SEEDS_ALLOWED)]
+    NotASeed(toml::Value),
+    #[error("unknown key {0:?}; {allowed}", allowed = SEEDS_ALLOWED)]
+    UnknownKey(String),
+    #[error("range needs {0}; {allowed}", allowed = SEEDS_ALLOWED)]
+    RangeNeeds(&'static str),
+    #[error("range from {first} to {last} is empty")]
+    EmptyRange { first: u64, last: u64 },
+    #[error("{0} is neither; {allowed}", allowed = SEEDS_ALLOWED)]
+    Neither(toml::Value),
+    #[error("no seeds; {allowed}", allowed = SEEDS_ALLOWED)]
+    Empty,
+    #[error("lists a seed twice")]
+    Twice,
+}
+
 /// Seeds: a list of non-negative integers, or `{ first = A, last = B }`.
-fn seeds(v: &toml::Value) -> std::result::Result<Vec<u64>, String> {
-    let allowed = "expected a list of seeds ([1, 2, 3]) or a range ({ first = 1, last = 10 })";
-    let seed = |v: &toml::Value| -> std::result::Result<u64, String> {
+fn seeds(v: &toml::Value) -> std::result::Result<Vec<u64>, SeedsError> {
+    let seed = |v: &toml::Value| -> std::result::Result<u64, SeedsError> {
         match v.as_integer() {
             Some(i) if i >= 0 => Ok(i as u64),
-            _ => Err(format!("{v} is not a non-negative integer; {allowed}")),
+            _ => Err(SeedsError::NotASeed(v.clone())),
         }
     };
     let out: Vec<u64> = match v {
         toml::Value::Array(a) => a.iter().map(seed).collect::<std::result::Result<_, _>>()?,
         toml::Value::Table(t) => {
             if let Some(k) = t.keys().find(|k| *k != "first" && *k != "last") {
-                return Err(format!("unknown key {k:?}; {allowed}"));
+                return Err(SeedsError::UnknownKey(k.clone()));
             }
-            let get = |k: &str| t.get(k).ok_or(format!("range needs {k}; {allowed}"));
+            let get = |k: &'static str| t.get(k).ok_or(SeedsError::RangeNeeds(k));
             let (first, last) = (seed(get("first")?)?, seed(get("last")?)?);
             if first > last {
-                return Err(format!("range from {first} to {last} is empty"));
+                return Err(SeedsError::EmptyRange { first, last });
             }
             (first..=last).collect()
         }
-        other => return Err(format!("{other} is neither; {allowed}")),
+        other => return Err(SeedsError::Neither(other.clone())),
     };
     if out.is_empty() {
-        return Err(format!("no seeds; {allowed}"));
+        return Err(SeedsError::Empty);
     }
     let mut sorted = out.clone();
     sorted.sort_unstable();
     sorted.dedup();
     if sorted.len() != out.len() {
-        return Err("lists a seed twice".into());
+        return Err(SeedsError::Twice);
     }
     Ok(out)
 }
@@ -576,9 +598,9 @@ mod tests {
             toml::from_str::<toml::Table>("s = { first = 3, last = 5 }").unwrap()["s"].clone();
         assert_eq!(seeds(&v).unwrap(), vec![3, 4, 5]);
         let v = toml::Value::Array(vec![toml::Value::Integer(2), toml::Value::Integer(2)]);
-        assert!(seeds(&v).unwrap_err().contains("twice"));
+        assert!(seeds(&v).unwrap_err().to_string().contains("twice"));
         let v = toml::Value::String("1-3".into());
-        assert!(seeds(&v).unwrap_err().contains("first = 1"));
+        assert!(seeds(&v).unwrap_err().to_string().contains("first = 1"));
     }
 
     #[test]

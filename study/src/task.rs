@@ -94,7 +94,8 @@ pub fn run(
     if dried {
         note(runs_log, &task.id, "drying");
         remove_leftovers(&task.drying, &mut log);
-        run_binary(&binaries.producer, &task.producer_args, &mut log).map_err(&fail)?;
+        run_binary(&binaries.producer, &task.producer_args, &mut log)
+            .map_err(|e| fail(e.to_string()))?;
         match completion::drying(&task.drying) {
             State::Complete => {}
             other => {
@@ -114,7 +115,7 @@ pub fn run(
     let mut args = task.consumer_args.clone();
     args.push("--threads".into());
     args.push(threads.max(1).to_string());
-    run_binary(&binaries.consumer, &args, &mut log).map_err(&fail)?;
+    run_binary(&binaries.consumer, &args, &mut log).map_err(|e| fail(e.to_string()))?;
     for r in &task.replays {
         if let (state, _) = completion::replay(&r.path)
             && !state.is_complete()
@@ -138,25 +139,53 @@ pub fn run(
     Ok(Outcome::Ran { dried, wall_s })
 }
 
+/// Why a binary a task runs did not succeed.
+#[derive(Debug, thiserror::Error)]
+enum RunError {
+    #[error("log: {0}")]
+    Log(#[source] std::io::Error),
+    #[error("cannot start {bin}: {source}")]
+    Start {
+        bin: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{name} was interrupted (exit {code})")]
+    Interrupted { name: String, code: i32 },
+    #[error("{name} exited with status {code}")]
+    Exited { name: String, code: i32 },
+    #[error("{name} was killed ({status})")]
+    Killed {
+        name: String,
+        status: std::process::ExitStatus,
+    },
+}
+
 /// Runs a binary with its stdout and stderr in the log.
-fn run_binary(bin: &Path, args: &[String], log: &mut File) -> Result<(), String> {
+fn run_binary(bin: &Path, args: &[String], log: &mut File) -> Result<(), RunError> {
     let _ = writeln!(log, "$ {} {}", bin.display(), shell_words(args));
     let _ = log.flush();
-    let out = log.try_clone().map_err(|e| format!("log: {e}"))?;
-    let err = log.try_clone().map_err(|e| format!("log: {e}"))?;
+    let out = log.try_clone().map_err(RunError::Log)?;
+    let err = log.try_clone().map_err(RunError::Log)?;
     let status = Command::new(bin)
         .args(args)
         .stdin(Stdio::null())
         .stdout(out)
         .stderr(err)
         .status()
-        .map_err(|e| format!("cannot start {}: {e}", bin.display()))?;
-    let name = bin.file_name().unwrap_or_default().to_string_lossy();
+        .map_err(|source| RunError::Start {
+            bin: bin.to_path_buf(),
+            source,
+        })?;
+    let name = bin
+        .file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
     match status.code() {
         Some(0) => Ok(()),
-        Some(c @ (130 | 143)) => Err(format!("{name} was interrupted (exit {c})")),
-        Some(c) => Err(format!("{name} exited with status {c}")),
-        None => Err(format!("{name} was killed ({status})")),
+        Some(code @ (130 | 143)) => Err(RunError::Interrupted { name, code }),
+        Some(code) => Err(RunError::Exited { name, code }),
+        None => Err(RunError::Killed { name, status }),
     }
 }
 

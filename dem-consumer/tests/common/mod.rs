@@ -172,7 +172,7 @@ pub fn synthetic_drying(dims: [usize; 3], force_scale_n: f64, frames: u64) -> Ve
 
 /// Run a replay over in-memory input items and collect its output.
 pub fn run_items(
-    items: Vec<Result<Message, String>>,
+    items: Vec<Result<Message, dem_consumer::InputError>>,
     material: &MaterialSource,
     threads: usize,
 ) -> (Vec<Message>, protocol::RunSummary) {

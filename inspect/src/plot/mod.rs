@@ -24,16 +24,20 @@ use crate::{InspectError, Result};
 /// Font family every chart uses (registered from the embedded DejaVu Sans).
 pub const FONT: &str = "sans-serif";
 
+/// An embedded font that plotters refused (named).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the embedded {0} font is not a valid font")]
+pub struct FontError(pub &'static str);
+
 /// Registers the embedded fonts once per process.
-pub fn ensure_fonts() -> std::result::Result<(), String> {
-    static DONE: OnceLock<std::result::Result<(), String>> = OnceLock::new();
-    DONE.get_or_init(|| {
+pub fn ensure_fonts() -> std::result::Result<(), FontError> {
+    static DONE: OnceLock<std::result::Result<(), FontError>> = OnceLock::new();
+    *DONE.get_or_init(|| {
         register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
-            .map_err(|_| "the embedded DejaVu Sans font is not a valid font".to_string())?;
+            .map_err(|_| FontError("DejaVu Sans"))?;
         register_font(FONT, FontStyle::Bold, dejavu::sans::bold())
-            .map_err(|_| "the embedded DejaVu Sans Bold font is not a valid font".to_string())
+            .map_err(|_| FontError("DejaVu Sans Bold"))
     })
-    .clone()
 }
 
 /// Colours for series that have no meaning of their own (matplotlib's

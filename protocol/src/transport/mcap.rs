@@ -81,7 +81,7 @@ impl Chunking {
     /// Parses a command-line value: `frame` ([`Self::PER_FRAME`]) or a size
     /// ([`Self::by_size`]) in bytes, with an optional `KiB` or `MiB`
     /// suffix (`256KiB`, `4MiB`).
-    pub fn parse(text: &str) -> Result<Self, String> {
+    pub fn parse(text: &str) -> Result<Self, ChunkingError> {
         let t = text.trim();
         if t == "frame" {
             return Ok(Self::PER_FRAME);
@@ -99,14 +99,22 @@ impl Chunking {
             .ok()
             .and_then(|n| n.checked_mul(unit))
             .filter(|&n| (1..=MAX_CHUNK_BYTES).contains(&n));
-        bytes.map(Self::by_size).ok_or_else(|| {
-            format!(
-                "chunking {text:?}: expected `frame` or a size from 1 byte to {} MiB \
-                 (e.g. 4MiB, 256KiB, 65536)",
-                MAX_CHUNK_BYTES >> 20
-            )
+        bytes.map(Self::by_size).ok_or_else(|| ChunkingError {
+            text: text.to_string(),
         })
     }
+}
+
+/// A `--chunks` value [`Chunking::parse`] refuses.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "chunking {text:?}: expected `frame` or a size from 1 byte to {} MiB \
+     (e.g. 4MiB, 256KiB, 65536)",
+    MAX_CHUNK_BYTES >> 20
+)]
+pub struct ChunkingError {
+    /// The value as given.
+    pub text: String,
 }
 
 impl Default for Chunking {

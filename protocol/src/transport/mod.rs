@@ -12,7 +12,7 @@ use std::path::Path;
 use crate::{Message, ProtocolError};
 
 pub use self::channel::{ChannelSink, ChannelSource, channel};
-pub use self::mcap::{Chunking, McapSink, McapSource};
+pub use self::mcap::{Chunking, ChunkingError, McapSink, McapSource};
 pub use self::memory::{MemorySink, NullSink};
 
 /// A sink for a command-line target: `-` = MCAP stream on stdout, anything
