@@ -54,7 +54,6 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::lattice::Lattice;
 use crate::state::Particles;
-use crate::vec3::{V3, add, cross, norm, scale, sub};
 
 /// Steps between two removals of the rigid-body motion.
 pub const HOLD_INTERVAL: u64 = 16;
@@ -63,7 +62,7 @@ pub const HOLD_INTERVAL: u64 = 16;
 #[derive(Debug, Clone)]
 pub struct RigidBodyHold {
     /// Reference positions relative to the reference centroid \[m\].
-    reference_m: Vec<V3>,
+    reference_m: Vec<Vector3<f64>>,
     /// Hold the rigid rotation too (see the module docs).
     rotation: bool,
     /// Pseudo-inverse of the orbital inertia tensor per unit particle mass
@@ -81,16 +80,16 @@ impl RigidBodyHold {
     /// `mass_kg`, `inertia_kg_m2` of one particle.
     pub fn new(lattice: &Lattice, rotation: bool, mass_kg: f64, inertia_kg_m2: f64) -> Self {
         let n = lattice.particle_count;
-        let mut c = [0.0; 3];
+        let position = |p: usize| Vector3::from(lattice.position_m(p));
+        let mut c = Vector3::zeros();
         for p in 0..n {
-            c = add(c, lattice.position_m(p));
+            c += position(p);
         }
-        let c = scale(c, 1.0 / n.max(1) as f64);
-        let reference_m: Vec<V3> = (0..n).map(|p| sub(lattice.position_m(p), c)).collect();
+        let c = c * (1.0 / n.max(1) as f64);
+        let reference_m: Vec<Vector3<f64>> = (0..n).map(|p| position(p) - c).collect();
         let mut orbital = Matrix3::zeros();
-        for &r in &reference_m {
-            let rv = Vector3::from(r);
-            orbital += Matrix3::identity() * rv.norm_squared() - rv * rv.transpose();
+        for r in &reference_m {
+            orbital += Matrix3::identity() * r.norm_squared() - r * r.transpose();
         }
         let spin_per_mass_m2 = inertia_kg_m2 / mass_kg;
         let with_spins = orbital + Matrix3::identity() * (n as f64 * spin_per_mass_m2);
@@ -122,42 +121,40 @@ impl RigidBodyHold {
             return;
         }
         let inv_n = 1.0 / n as f64;
-        let (mut su, mut sv, mut sw) = ([0.0; 3], [0.0; 3], [0.0; 3]);
-        let (mut ru, mut rv) = ([0.0; 3], [0.0; 3]);
-        for p in 0..n {
-            let r = self.reference_m[p];
-            let (u, v) = (particles.displacement_m[p], particles.velocity_m_s[p]);
-            su = add(su, u);
-            sv = add(sv, v);
-            ru = add(ru, cross(r, u));
-            rv = add(rv, cross(r, v));
+        let (mut su, mut sv, mut sw) = (Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
+        let (mut ru, mut rv) = (Vector3::zeros(), Vector3::zeros());
+        for (p, r) in self.reference_m.iter().enumerate() {
+            let u = Vector3::from(particles.displacement_m[p]);
+            let v = Vector3::from(particles.velocity_m_s[p]);
+            su += u;
+            sv += v;
+            ru += r.cross(&u);
+            rv += r.cross(&v);
             if spins {
-                sw = add(sw, particles.angular_velocity_rad_s[p]);
+                sw += Vector3::from(particles.angular_velocity_rad_s[p]);
             }
         }
-        let (shift, drift) = (scale(su, inv_n), scale(sv, inv_n));
+        let (shift, drift) = (su * inv_n, sv * inv_n);
         // Σ r = 0, so the translation does not enter the moments.
-        let (turn, spin): (V3, V3) = if self.rotation {
-            let turn = (self.orbital_inv * Vector3::from(ru)).into();
+        let (turn, spin) = if self.rotation {
+            let turn = self.orbital_inv * ru;
             let spin = if spins {
-                let l = Vector3::from(rv) + Vector3::from(sw) * self.spin_per_mass_m2;
-                (self.with_spins_inv * l).into()
+                self.with_spins_inv * (rv + sw * self.spin_per_mass_m2)
             } else {
-                (self.orbital_inv * Vector3::from(rv)).into()
+                self.orbital_inv * rv
             };
             (turn, spin)
         } else {
-            ([0.0; 3], [0.0; 3])
+            (Vector3::zeros(), Vector3::zeros())
         };
-        for p in 0..n {
-            let r = self.reference_m[p];
+        for (p, r) in self.reference_m.iter().enumerate() {
             let u = &mut particles.displacement_m[p];
-            *u = sub(*u, add(shift, cross(turn, r)));
+            *u = (Vector3::from(*u) - (shift + turn.cross(r))).into();
             let v = &mut particles.velocity_m_s[p];
-            *v = sub(*v, add(drift, cross(spin, r)));
+            *v = (Vector3::from(*v) - (drift + spin.cross(r))).into();
             if spins {
                 let w = &mut particles.angular_velocity_rad_s[p];
-                *w = sub(*w, spin);
+                *w = (Vector3::from(*w) - spin).into();
             }
         }
     }
@@ -177,22 +174,23 @@ impl RigidBodyHold {
         let net = &particles.net_force_n;
         let n = net.len();
         if n == 0 || particles.inverse_mass_kg.contains(&0.0) {
-            return net.iter().map(|&f| norm(f)).sum();
+            return net.iter().map(|&f| Vector3::from(f).norm()).sum();
         }
-        let (mut sf, mut sm) = ([0.0; 3], [0.0; 3]);
-        for (&f, &r) in net.iter().zip(&self.reference_m) {
-            sf = add(sf, f);
-            sm = add(sm, cross(r, f));
+        let (mut sf, mut sm) = (Vector3::zeros(), Vector3::zeros());
+        for (&f, r) in net.iter().zip(&self.reference_m) {
+            let f = Vector3::from(f);
+            sf += f;
+            sm += r.cross(&f);
         }
-        let mean = scale(sf, 1.0 / n as f64);
-        let turn: V3 = if self.rotation {
-            (self.orbital_inv * Vector3::from(sm)).into()
+        let mean = sf * (1.0 / n as f64);
+        let turn = if self.rotation {
+            self.orbital_inv * sm
         } else {
-            [0.0; 3]
+            Vector3::zeros()
         };
         net.iter()
             .zip(&self.reference_m)
-            .map(|(&f, &r)| norm(sub(f, add(mean, cross(turn, r)))))
+            .map(|(&f, r)| (Vector3::from(f) - (mean + turn.cross(r))).norm())
             .sum()
     }
 }

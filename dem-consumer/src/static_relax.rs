@@ -118,6 +118,7 @@ mod pcg;
 mod rigid_modes;
 mod stiffness;
 
+use nalgebra::{Matrix3, Vector3};
 use protocol::Balance;
 
 pub use crate::error::{FactorError, StaticError};
@@ -131,7 +132,7 @@ use crate::lattice::{AXES, Lattice};
 use crate::law::parallel_bond::BondLoad;
 use crate::law::{BondLaw, PairLoad, WithLaw};
 use crate::relaxation::{RelaxOutcome, Relaxation, StopRequest};
-use crate::timestep::{self, M12};
+use crate::timestep::{self, Kinematics, M12};
 use crate::vec3::{V3, add, cross, dot, norm, scale, sub};
 
 /// Grounding spring on every DOF, as a fraction of the largest diagonal
@@ -449,10 +450,10 @@ impl PairForces {
 #[derive(Debug, Clone)]
 struct Cluster {
     particles: Vec<u32>,
-    centroid: V3,
+    centroid: Vector3<f64>,
     /// Inverse of the (regularised) rotational inertia of the mode, if the
     /// cluster has a rotational zero mode.
-    j_inv: Option<[[f64; 3]; 3]>,
+    j_inv: Option<Matrix3<f64>>,
     /// The rotational mode includes the particle rotations (`θ = ω`).
     with_theta: bool,
 }
@@ -486,7 +487,7 @@ struct Solver<B: BondLaw> {
     w: Vec<f64>,
     basis: [[M12; 4]; 3],
     /// Contact-point kinematics `δ = B q` per direction (the slip tangent).
-    shear_kin: [[[f64; 12]; 3]; 3],
+    shear_kin: [Kinematics; 3],
     theta: Vec<V3>,
     pairs: [PairDir; 3],
     /// Translation / rotation held (per particle).
@@ -523,8 +524,8 @@ struct Solver<B: BondLaw> {
 }
 
 /// `Bᵀ D B` as a fresh matrix (see [`timestep::btdb`]).
-fn btdb(bm: &[[f64; 12]; 3], e: V3, a: f64, b: f64) -> M12 {
-    let mut out = [[0.0; 12]; 12];
+fn btdb(bm: &Kinematics, e: V3, a: f64, b: f64) -> M12 {
+    let mut out = M12::zeros();
     timestep::btdb(bm, e, a, b, &mut out);
     out
 }
@@ -550,26 +551,22 @@ const CODE_BOND: u8 = 4;
 /// A frictional contact slipping at the linearisation (tangent, not K_s).
 const CODE_SLIP: u8 = 8;
 
-fn solve3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
-    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+/// Inverse by cofactors; `None` unless the determinant is finite and not
+/// zero. Written out rather than `try_inverse`, which accepts a
+/// non-finite determinant and forms some cofactors as `−(a − b)`: −0
+/// where this gives +0.
+fn solve3(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let det = m[(0, 0)] * (m[(1, 1)] * m[(2, 2)] - m[(1, 2)] * m[(2, 1)])
+        - m[(0, 1)] * (m[(1, 0)] * m[(2, 2)] - m[(1, 2)] * m[(2, 0)])
+        + m[(0, 2)] * (m[(1, 0)] * m[(2, 1)] - m[(1, 1)] * m[(2, 0)]);
     if !(det.is_finite() && det.abs() > 0.0) {
         return None;
     }
-    let mut inv = [[0.0; 3]; 3];
-    for (r, row) in inv.iter_mut().enumerate() {
-        for (c, v) in row.iter_mut().enumerate() {
-            let (r1, r2) = ((c + 1) % 3, (c + 2) % 3);
-            let (c1, c2) = ((r + 1) % 3, (r + 2) % 3);
-            *v = (m[r1][c1] * m[r2][c2] - m[r1][c2] * m[r2][c1]) / det;
-        }
-    }
-    Some(inv)
-}
-
-fn mat_vec(m: &[[f64; 3]; 3], v: V3) -> V3 {
-    [dot(m[0], v), dot(m[1], v), dot(m[2], v)]
+    Some(Matrix3::from_fn(|r, c| {
+        let (r1, r2) = ((c + 1) % 3, (c + 2) % 3);
+        let (c1, c2) = ((r + 1) % 3, (r + 2) % 3);
+        (m[(r1, c1)] * m[(r2, c2)] - m[(r1, c2)] * m[(r2, c1)]) / det
+    }))
 }
 
 impl<B: BondLaw> Solver<B> {

@@ -18,6 +18,8 @@
 //! further. Gershgorin can only overestimate, so the bound is safe for any
 //! lattice and mode.
 
+use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
+
 use crate::lattice::{AXES, Lattice};
 
 /// Stiffnesses and dashpots of one bond in its stiffest state.
@@ -44,54 +46,42 @@ pub struct TimeStepBound {
     pub critical_s: f64,
 }
 
-pub(crate) type M12 = [[f64; 12]; 12];
-
-fn skew(e: [f64; 3]) -> [[f64; 3]; 3] {
-    [[0.0, -e[2], e[1]], [e[2], 0.0, -e[0]], [-e[1], e[0], 0.0]]
-}
+/// A pair's block over its twelve DOFs (u_i, θ_i, u_j, θ_j).
+pub(crate) type M12 = SMatrix<f64, 12, 12>;
+/// A pair's kinematics: three components over its twelve DOFs.
+pub(crate) type Kinematics = SMatrix<f64, 3, 12>;
 
 /// Contact-point kinematics of a pair along axis `e` with lever arm
 /// `lever`: `B` maps the DOFs (u_i, θ_i, u_j, θ_j) to the relative
 /// displacement `δ = u_j − u_i + lever·[e]×(θ_i + θ_j)`, `Γ` to the relative
 /// rotation `φ = θ_j − θ_i`. Shared by the time-step bound and the static
 /// stiffness so both see the same pair.
-pub(crate) fn contact_kinematics(e: [f64; 3], lever: f64) -> ([[f64; 12]; 3], [[f64; 12]; 3]) {
-    let sk = skew(e);
-    let mut bm = [[0.0; 12]; 3];
-    let mut gm = [[0.0; 12]; 3];
+pub(crate) fn contact_kinematics(e: [f64; 3], lever: f64) -> (Kinematics, Kinematics) {
+    let arm = Vector3::from(e).cross_matrix() * lever;
+    let mut bm = Kinematics::zeros();
+    let mut gm = Kinematics::zeros();
+    // Entry by entry: `-I` would put −0 off the diagonal.
     for x in 0..3 {
-        bm[x][x] = -1.0;
-        bm[x][6 + x] = 1.0;
-        for y in 0..3 {
-            bm[x][3 + y] = lever * sk[x][y];
-            bm[x][9 + y] = lever * sk[x][y];
-        }
-        gm[x][3 + x] = -1.0;
-        gm[x][9 + x] = 1.0;
+        bm[(x, x)] = -1.0;
+        bm[(x, 6 + x)] = 1.0;
+        gm[(x, 3 + x)] = -1.0;
+        gm[(x, 9 + x)] = 1.0;
     }
+    bm.fixed_view_mut::<3, 3>(0, 3).copy_from(&arm);
+    bm.fixed_view_mut::<3, 3>(0, 9).copy_from(&arm);
     (bm, gm)
 }
 
-/// `Bᵀ D B` for a 3×12 `B` and a diagonal-in-(e, ⊥e) `D = a e eᵀ + b (I − e eᵀ)`.
-pub(crate) fn btdb(bm: &[[f64; 12]; 3], e: [f64; 3], a: f64, b: f64, out: &mut M12) {
-    let mut d = [[0.0; 3]; 3];
-    for r in 0..3 {
-        for c in 0..3 {
-            let eye = if r == c { 1.0 } else { 0.0 };
-            d[r][c] = a * e[r] * e[c] + b * (eye - e[r] * e[c]);
-        }
-    }
-    for r in 0..12 {
-        for c in 0..12 {
-            let mut s = 0.0;
-            for x in 0..3 {
-                for y in 0..3 {
-                    s += bm[x][r] * d[x][y] * bm[y][c];
-                }
-            }
-            out[r][c] += s;
-        }
-    }
+/// `out += Bᵀ D B` for a 3×12 `B` and `D = a e eᵀ + b (I − e eᵀ)`, `e` a
+/// lattice axis. Every column of such a `B` has at most one non-zero, so
+/// each entry of the product is a single term and does not depend on the
+/// order of the sums.
+pub(crate) fn btdb(bm: &Kinematics, e: [f64; 3], a: f64, b: f64, out: &mut M12) {
+    let d = Matrix3::from_fn(|r, c| {
+        let eye = if r == c { 1.0 } else { 0.0 };
+        a * e[r] * e[c] + b * (eye - e[r] * e[c])
+    });
+    *out += bm.transpose() * d * bm;
 }
 
 /// Gershgorin bound of the mass-normalised stiffness and damping matrices.
@@ -108,10 +98,10 @@ pub fn critical_time_step(
     // Per-particle assembled self block (signs kept, so opposite bonds can
     // cancel) and the absolute row sums of the couplings to neighbours.
     let n = lattice.particle_count;
-    let mut self_k = vec![[[0.0; 6]; 6]; n];
-    let mut self_c = vec![[[0.0; 6]; 6]; n];
-    let mut off_k = vec![[0.0; 6]; n];
-    let mut off_c = vec![[0.0; 6]; n];
+    let mut self_k = vec![Matrix6::<f64>::zeros(); n];
+    let mut self_c = vec![Matrix6::<f64>::zeros(); n];
+    let mut off_k = vec![Vector6::<f64>::zeros(); n];
+    let mut off_c = vec![Vector6::<f64>::zeros(); n];
     let scale_of = |dof: usize| {
         if dof % 6 < 3 {
             mass_kg.sqrt()
@@ -123,8 +113,8 @@ pub fn critical_time_step(
         // Contact-point relative displacement δ = u_j − u_i + R [e]× (θ_i + θ_j),
         // relative rotation φ = θ_j − θ_i. DOFs: u_i, θ_i, u_j, θ_j.
         let (bm, gm) = contact_kinematics(e, r);
-        let mut kb: M12 = [[0.0; 12]; 12];
-        let mut cb: M12 = [[0.0; 12]; 12];
+        let mut kb = M12::zeros();
+        let mut cb = M12::zeros();
         btdb(&bm, e, springs.normal_n_m, springs.shear_n_m, &mut kb);
         if rotation {
             btdb(&gm, e, springs.twisting_nm, springs.bending_nm, &mut kb);
@@ -161,10 +151,10 @@ pub fn critical_time_step(
                         continue;
                     }
                     let s = scale_of(a) * scale_of(b);
-                    let (kv, cv) = (kb[a][b] / s, cb[a][b] / s);
+                    let (kv, cv) = (kb[(a, b)] / s, cb[(a, b)] / s);
                     if (a < 6) == (b < 6) {
-                        self_k[pa][la][b % 6] += kv;
-                        self_c[pa][la][b % 6] += cv;
+                        self_k[pa][(la, b % 6)] += kv;
+                        self_c[pa][(la, b % 6)] += cv;
                     } else {
                         off_k[pa][la] += kv.abs();
                         off_c[pa][la] += cv.abs();
@@ -177,8 +167,8 @@ pub fn critical_time_step(
     let mut damping: f64 = 0.0;
     for p in 0..n {
         for a in 0..ndof {
-            let rk: f64 = (0..ndof).map(|b| self_k[p][a][b].abs()).sum::<f64>() + off_k[p][a];
-            let rc: f64 = (0..ndof).map(|b| self_c[p][a][b].abs()).sum::<f64>() + off_c[p][a];
+            let rk: f64 = (0..ndof).map(|b| self_k[p][(a, b)].abs()).sum::<f64>() + off_k[p][a];
+            let rc: f64 = (0..ndof).map(|b| self_c[p][(a, b)].abs()).sum::<f64>() + off_c[p][a];
             omega_sq = omega_sq.max(rk);
             damping = damping.max(rc);
         }

@@ -1,5 +1,8 @@
-//! Minimal 3-vector arithmetic on `[f64; 3]`, inlined into the kernels.
-//! (A linear-algebra crate would add nothing here but a dependency.)
+//! Minimal 3-vector arithmetic on `[f64; 3]`, the element of the
+//! structure-of-arrays state ([`crate::state`]) that the kernel, the law
+//! lanes and the static engine's pair forces read and write in place.
+//! Small dense blocks and the geometry outside that layout (rigid modes,
+//! pair stiffness blocks, inertia tensors) use nalgebra.
 
 pub type V3 = [f64; 3];
 

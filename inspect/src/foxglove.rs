@@ -5,6 +5,7 @@
 //! channel when the schema record's name is the schema's title and its
 //! encoding is `jsonschema`. Nothing here knows about recordings.
 
+use nalgebra as na;
 use serde::Serialize;
 use serde_json::Value;
 
@@ -79,57 +80,48 @@ impl Quaternion {
     /// The shortest rotation taking unit vector `from` onto direction `to`
     /// (`to` need not be normalised; zero gives the identity).
     pub fn rotation_between(from: [f64; 3], to: [f64; 3]) -> Self {
-        let n = norm(to);
+        let (from, to) = (na::Vector3::from(from), na::Vector3::from(to));
+        let n = to.norm();
         if n == 0.0 || !n.is_finite() {
             return Self::IDENTITY;
         }
-        let d = to.map(|c| c / n);
-        let dot = from[0] * d[0] + from[1] * d[1] + from[2] * d[2];
+        let d = to / n;
+        let dot = from.dot(&d);
         if dot < -1.0 + 1e-12 {
             // Opposite: half a turn about any axis perpendicular to `from`.
-            let axis = if from[0].abs() < 0.9 {
-                cross(from, [1.0, 0.0, 0.0])
+            let axis = if from.x.abs() < 0.9 {
+                from.cross(&na::Vector3::x())
             } else {
-                cross(from, [0.0, 1.0, 0.0])
+                from.cross(&na::Vector3::y())
             };
-            let m = norm(axis);
+            let axis = axis / axis.norm();
             return Self {
-                x: axis[0] / m,
-                y: axis[1] / m,
-                z: axis[2] / m,
+                x: axis.x,
+                y: axis.y,
+                z: axis.z,
                 w: 0.0,
             };
         }
-        let c = cross(from, d);
-        let q = [c[0], c[1], c[2], 1.0 + dot];
-        let m = (q.iter().map(|v| v * v).sum::<f64>()).sqrt();
+        let c = from.cross(&d);
+        let w = 1.0 + dot;
+        // |(c, w)| summed in component order: nalgebra's own norm of a
+        // 4-vector adds the components pairwise.
+        let m = (c.norm_squared() + w * w).sqrt();
         Self {
-            x: q[0] / m,
-            y: q[1] / m,
-            z: q[2] / m,
-            w: q[3] / m,
+            x: c.x / m,
+            y: c.y / m,
+            z: c.z / m,
+            w: w / m,
         }
     }
 
     /// Rotates `v` by this (unit) quaternion.
     pub fn rotate(&self, v: [f64; 3]) -> [f64; 3] {
-        let u = [self.x, self.y, self.z];
-        let t = cross(u, v).map(|c| 2.0 * c);
-        let ut = cross(u, t);
-        [0, 1, 2].map(|i| v[i] + self.w * t[i] + ut[i])
+        let u = na::Vector3::new(self.x, self.y, self.z);
+        let v = na::Vector3::from(v);
+        let t = u.cross(&v) * 2.0;
+        (v + t * self.w + u.cross(&t)).into()
     }
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn norm(a: [f64; 3]) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -325,7 +317,7 @@ mod tests {
             [0.0, 0.0, -1.0],
             [1.0, -2.0, 0.5],
         ] {
-            let n = norm(d);
+            let n = na::Vector3::from(d).norm();
             let unit = d.map(|c| c / n);
             let q = Quaternion::rotation_between(z, d);
             assert!(close(q.rotate(z), unit), "{d:?}: {:?}", q.rotate(z));

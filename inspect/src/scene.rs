@@ -37,6 +37,7 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use mcap::records::MessageHeader;
+use nalgebra as na;
 use protocol::CrackKind;
 use protocol::output::{End, PendingFile};
 
@@ -95,7 +96,7 @@ pub fn build_updates(rec: &Recording, opts: &SceneOptions) -> Result<Vec<TimedUp
             "metres per scene unit must be a positive length, not {unit}"
         )));
     }
-    let s = |v: [f64; 3]| v.map(|c| c / unit);
+    let s = |v: na::Vector3<f64>| -> [f64; 3] { (v / unit).into() };
     let a = spacing / unit;
     let frames = timeline::frames(rec);
     let selected = timeline::decimate(frames.len(), opts.every);
@@ -110,7 +111,7 @@ pub fn build_updates(rec: &Recording, opts: &SceneOptions) -> Result<Vec<TimedUp
         let f = forces.advance_to(frames[i].seq)?.to_vec();
         f_max = f
             .iter()
-            .map(|v| norm(*v))
+            .map(|&v| na::Vector3::from(v).norm())
             .filter(|m| m.is_finite())
             .fold(f_max, f64::max);
         force_states.push(f);
@@ -132,18 +133,18 @@ pub fn build_updates(rec: &Recording, opts: &SceneOptions) -> Result<Vec<TimedUp
         let log_time_ns = protocol::time::log_time_ns(f.time_s);
         let ts = Time::from_ns(log_time_ns);
         let snap = timeline::latest_at(&rec.snapshots, f.seq, |s| s.frame_seq);
-        let pos: Vec<[f64; 3]> = (0..n)
+        let pos: Vec<na::Vector3<f64>> = (0..n)
             .map(|p| {
-                let mut x = l.position_m(p);
-                if let Some(s) = snap {
-                    for (c, d) in x.iter_mut().zip(s.displacement_m[p]) {
-                        *c += d;
-                    }
-                }
-                x
+                let x = na::Vector3::from(l.position_m(p));
+                snap.map_or(x, |s| x + na::Vector3::from(s.displacement_m[p]))
             })
             .collect();
-        check_finite(rec, f.seq, "particle positions", pos.iter().flatten())?;
+        check_finite(
+            rec,
+            f.seq,
+            "particle positions",
+            pos.iter().flat_map(|x| x.iter()),
+        )?;
 
         let mut particles = SceneEntity::new("particles", WORLD_FRAME, ts)
             .with_metadata("frame_seq", f.seq)
@@ -181,7 +182,7 @@ pub fn build_updates(rec: &Recording, opts: &SceneOptions) -> Result<Vec<TimedUp
                     g.centre_m[t].iter().chain([&d, &sat]),
                 )?;
                 throats.cylinders.push(CylinderPrimitive::new(
-                    s(g.centre_m[t]),
+                    s(g.centre_m[t].into()),
                     dir,
                     d,
                     len,
@@ -194,7 +195,7 @@ pub fn build_updates(rec: &Recording, opts: &SceneOptions) -> Result<Vec<TimedUp
             .with_metadata("largest_force_n", f_max);
         if f_max > 0.0 {
             for (p, v) in force.iter().enumerate() {
-                let m = norm(*v);
+                let m = na::Vector3::from(*v).norm();
                 if !(m.is_finite() && m >= 1e-3 * f_max) {
                     continue;
                 }
@@ -220,7 +221,7 @@ pub fn build_updates(rec: &Recording, opts: &SceneOptions) -> Result<Vec<TimedUp
                 CrackKind::Shear => SHEAR_CRACK,
             };
             cracks.cylinders.push(CylinderPrimitive::new(
-                s(b.position_m),
+                s(b.position_m.into()),
                 dir,
                 0.9 * a,
                 0.06 * a,
@@ -241,13 +242,12 @@ pub fn build_updates(rec: &Recording, opts: &SceneOptions) -> Result<Vec<TimedUp
                     continue;
                 }
                 let (p, q) = (pos[b.particles[0] as usize], pos[b.particles[1] as usize]);
-                let mid = [0, 1, 2].map(|k| 0.5 * (p[k] + q[k]));
-                let dir = [0, 1, 2].map(|k| q[k] - p[k]);
+                let dir = q - p;
                 contacts.cylinders.push(CylinderPrimitive::new(
-                    s(mid),
-                    dir,
+                    s((p + q) * 0.5),
+                    dir.into(),
                     0.3 * a * fn_.abs() / fn_max,
-                    norm(dir) / unit,
+                    dir.norm() / unit,
                     if fn_ > 0.0 { COMPRESSION } else { TENSION },
                 ));
             }
@@ -263,10 +263,6 @@ pub fn build_updates(rec: &Recording, opts: &SceneOptions) -> Result<Vec<TimedUp
         });
     }
     Ok(out)
-}
-
-fn norm(v: [f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
 fn check_finite<'a>(

@@ -163,14 +163,13 @@ impl<B: BondLaw> Solver<B> {
     /// [`Self::assemble`], whose matrix they sum to).
     fn channels(&self, d: usize, p: usize, code: u8, slip: (f64, V3)) -> [Channel; 6] {
         let (a, b, twist, bend) = self.coefficients(code);
-        let e = AXES[d];
-        let (e1, e2) = (AXES[(d + 1) % 3], AXES[(d + 2) % 3]);
+        let axis = |k: usize| Vector3::from(AXES[k % 3]);
+        let (e, e1, e2) = (axis(d), axis(d + 1), axis(d + 2));
         let bm = &self.shear_kin[d];
-        let gm = timestep::contact_kinematics(e, 1.0).1;
+        let gm = timestep::contact_kinematics(AXES[d], 1.0).1;
         let q = p + self.lattice.strides[d];
-        let along = |m: &[[f64; 12]; 3], w: V3, lambda: f64| {
-            let mut g: [f64; 12] =
-                std::array::from_fn(|col| (0..3).map(|x| w[x] * m[x][col]).sum());
+        let along = |m: &Kinematics, w: Vector3<f64>, lambda: f64| {
+            let mut g: [f64; 12] = m.tr_mul(&w).into();
             for (k, v) in g.iter_mut().enumerate() {
                 let dof = if k < 6 { 6 * p + k } else { 6 * q + k - 6 };
                 if self.held(dof) {
@@ -180,12 +179,12 @@ impl<B: BondLaw> Solver<B> {
             Channel { lambda, g }
         };
         let st = self.shear_tangent(code, b, slip);
-        let (s1, s2) = if st.dir == [0.0; 3] {
+        let (s1, s2) = if st.dir == Vector3::zeros() {
             (along(bm, e1, st.across), along(bm, e2, st.across))
         } else {
             (
                 along(bm, st.dir, st.along),
-                along(bm, cross(e, st.dir), st.across),
+                along(bm, e.cross(&st.dir), st.across),
             )
         };
         let r2 = self.lattice.radius_m * self.lattice.radius_m;

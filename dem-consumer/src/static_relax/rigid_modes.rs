@@ -42,7 +42,7 @@ impl<B: BondLaw> Solver<B> {
                 index[root] = clusters.len();
                 clusters.push(Cluster {
                     particles: Vec::new(),
-                    centroid: [0.0; 3],
+                    centroid: Vector3::zeros(),
                     j_inv: None,
                     with_theta: false,
                 });
@@ -52,13 +52,14 @@ impl<B: BondLaw> Solver<B> {
         let i_rot = 0.4 * self.lattice.radius_m * self.lattice.radius_m;
         let lattice = &dem.lattice;
         clusters.retain(|c| !c.particles.iter().any(|&p| self.held_u[p as usize]));
+        let position = |p: u32| Vector3::from(lattice.position_m(p as usize));
         for c in &mut clusters {
             let m = c.particles.len() as f64;
-            let mut x0 = [0.0; 3];
+            let mut x0 = Vector3::zeros();
             for &p in &c.particles {
-                x0 = add(x0, lattice.position_m(p as usize));
+                x0 += position(p);
             }
-            c.centroid = scale(x0, 1.0 / m);
+            c.centroid = x0 * (1.0 / m);
             let theta_free = self.rotation && c.particles.iter().all(|&p| !self.held_t[p as usize]);
             let any_shear = c.particles.iter().any(|&p| sheared[p as usize]);
             // u = ω × x is a zero mode with θ = ω when rotations are free,
@@ -67,29 +68,24 @@ impl<B: BondLaw> Solver<B> {
                 continue;
             }
             c.with_theta = theta_free;
-            let mut j = [[0.0; 3]; 3];
+            let mut j = Matrix3::zeros();
             for &p in &c.particles {
-                let x = sub(lattice.position_m(p as usize), c.centroid);
-                let xx = dot(x, x);
-                for (r, row) in j.iter_mut().enumerate() {
-                    for (s, v) in row.iter_mut().enumerate() {
-                        *v += if r == s { xx } else { 0.0 } - x[r] * x[s];
-                    }
-                }
+                let x = position(p) - c.centroid;
+                j += Matrix3::identity() * x.dot(&x) - x * x.transpose();
             }
             if theta_free {
-                for (r, row) in j.iter_mut().enumerate() {
-                    row[r] += m * i_rot;
+                for r in 0..3 {
+                    j[(r, r)] += m * i_rot;
                 }
             }
-            let tr = j[0][0] + j[1][1] + j[2][2];
+            let tr = j[(0, 0)] + j[(1, 1)] + j[(2, 2)];
             if tr <= 0.0 {
                 continue;
             }
             // A collinear cluster without θ has no mode about its axis:
             // the regularisation makes that component ~0 instead of singular.
-            for (r, row) in j.iter_mut().enumerate() {
-                row[r] += 1e-12 * tr;
+            for r in 0..3 {
+                j[(r, r)] += 1e-12 * tr;
             }
             c.j_inv = solve3(&j);
         }
@@ -102,14 +98,14 @@ impl<B: BondLaw> Solver<B> {
         let rr = self.lattice.radius_m;
         let i_rot = 0.4 * rr * rr;
         let mut theta = theta;
+        let v3 = |r: &[f64], i: usize| Vector3::new(r[i], r[i + 1], r[i + 2]);
         for c in &self.clusters {
             let m = c.particles.len() as f64;
-            let mut mean = [0.0; 3];
+            let mut mean = Vector3::zeros();
             for &p in &c.particles {
-                let p = p as usize;
-                mean = add(mean, [r[6 * p], r[6 * p + 1], r[6 * p + 2]]);
+                mean += v3(r, 6 * p as usize);
             }
-            mean = scale(mean, 1.0 / m);
+            mean *= 1.0 / m;
             for &p in &c.particles {
                 let p = p as usize;
                 for x in 0..3 {
@@ -117,27 +113,27 @@ impl<B: BondLaw> Solver<B> {
                 }
             }
             let Some(j_inv) = c.j_inv else { continue };
+            let arm = |p: usize| Vector3::from(lattice.position_m(p)) - c.centroid;
             // Moment (load) or angular momentum (displacement) about the centroid.
-            let mut l = [0.0; 3];
+            let mut l = Vector3::zeros();
             for &p in &c.particles {
                 let pi = p as usize;
-                let x = sub(lattice.position_m(pi), c.centroid);
-                l = add(l, cross(x, [r[6 * pi], r[6 * pi + 1], r[6 * pi + 2]]));
+                l += arm(pi).cross(&v3(r, 6 * pi));
                 if c.with_theta {
-                    let rot = if load {
+                    l += if load {
                         // Generalised moment is stored / R.
-                        scale([r[6 * pi + 3], r[6 * pi + 4], r[6 * pi + 5]], rr)
+                        v3(r, 6 * pi + 3) * rr
                     } else {
-                        theta.as_ref().map_or([0.0; 3], |t| scale(t[pi], i_rot))
+                        theta
+                            .as_ref()
+                            .map_or(Vector3::zeros(), |t| Vector3::from(t[pi]) * i_rot)
                     };
-                    l = add(l, rot);
                 }
             }
-            let w = mat_vec(&j_inv, l);
+            let w = j_inv * l;
             for &p in &c.particles {
                 let pi = p as usize;
-                let x = sub(lattice.position_m(pi), c.centroid);
-                let v = cross(w, x);
+                let v = w.cross(&arm(pi));
                 for k in 0..3 {
                     r[6 * pi + k] -= v[k];
                 }
@@ -147,7 +143,7 @@ impl<B: BondLaw> Solver<B> {
                             r[6 * pi + 3 + k] -= i_rot * w[k] / rr;
                         }
                     } else if let Some(t) = theta.as_mut() {
-                        t[pi] = sub(t[pi], w);
+                        t[pi] = (Vector3::from(t[pi]) - w).into();
                     }
                 }
             }

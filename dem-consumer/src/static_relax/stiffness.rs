@@ -73,12 +73,8 @@ impl<B: BondLaw> Solver<B> {
             let st = self.shear_tangent(code, b, self.slip_of(d, p));
             let b = st.across;
             // Along t̂ the tangent differs from `across` by this.
-            let extra = (st.along != st.across).then(|| {
-                let bm = &self.shear_kin[d];
-                let g: [f64; 12] =
-                    std::array::from_fn(|col| (0..3).map(|x| st.dir[x] * bm[x][col]).sum::<f64>());
-                (st.along - st.across, g)
-            });
+            let extra = (st.along != st.across)
+                .then(|| (st.along - st.across, self.shear_kin[d].tr_mul(&st.dir)));
             if a == 0.0 && b == 0.0 && twist == 0.0 && bend == 0.0 && extra.is_none() {
                 continue;
             }
@@ -95,10 +91,10 @@ impl<B: BondLaw> Solver<B> {
                     if gr < gc || self.held(gr) || self.held(gc) {
                         continue;
                     }
-                    let mut v = a * bs[0][r][c]
-                        + b * bs[1][r][c]
-                        + twist / r2 * bs[2][r][c]
-                        + bend / r2 * bs[3][r][c];
+                    let mut v = a * bs[0][(r, c)]
+                        + b * bs[1][(r, c)]
+                        + twist / r2 * bs[2][(r, c)]
+                        + bend / r2 * bs[3][(r, c)];
                     if let Some((lambda, g)) = &extra {
                         v += lambda * g[r] * g[c];
                     }
@@ -169,7 +165,7 @@ impl<B: BondLaw> Solver<B> {
             return ShearTangent {
                 across: b,
                 along: b,
-                dir: [0.0; 3],
+                dir: Vector3::zeros(),
             };
         }
         let base = b - self.ks;
@@ -180,7 +176,7 @@ impl<B: BondLaw> Solver<B> {
             } else {
                 base + SLIP_REGULARISATION * self.ks
             },
-            dir: t,
+            dir: t.into(),
         }
     }
 
@@ -192,9 +188,9 @@ impl<B: BondLaw> Solver<B> {
         let n = self.n;
         let strides = self.lattice.strides;
         let inv_r = 1.0 / self.lattice.radius_m;
-        let v3 = |v: &[f64], i: usize| [v[i], v[i + 1], v[i + 2]];
+        let v3 = |v: &[f64], i: usize| Vector3::new(v[i], v[i + 1], v[i + 2]);
         for d in 0..3 {
-            let e = AXES[d];
+            let e = Vector3::from(AXES[d]);
             let stride = strides[d];
             for p in 0..n {
                 let code = self.codes[d * n + p];
@@ -205,20 +201,20 @@ impl<B: BondLaw> Solver<B> {
                 let q = p + stride;
                 let (up, rp) = (v3(x, 6 * p), v3(x, 6 * p + 3));
                 let (uq, rq) = (v3(x, 6 * q), v3(x, 6 * q + 3));
-                let delta = add(sub(uq, up), cross(e, add(rp, rq)));
+                let delta = (uq - up) + e.cross(&(rp + rq));
                 let mut ds = delta;
                 ds[d] = 0.0;
                 let shear = self.shear_tangent(code, b, self.slip_of(d, p)).force(ds);
                 let mut f = shear;
                 f[d] -= a * delta[d];
-                let phi = scale(sub(rq, rp), inv_r);
+                let phi = (rq - rp) * inv_r;
                 let mut ps = phi;
                 ps[d] = 0.0;
                 // M̄ / R of the bond (the kernel's sign: −k φ).
-                let mut m = scale(ps, -bend * inv_r);
+                let mut m = ps * (-bend * inv_r);
                 m[d] -= twist * phi[d] * inv_r;
-                let t = cross(shear, e);
-                let (ml, mu) = (sub(t, m), add(t, m));
+                let t = shear.cross(&e);
+                let (ml, mu) = (t - m, t + m);
                 for k in 0..3 {
                     out[6 * q + k] -= f[k];
                     out[6 * p + k] += f[k];
@@ -247,14 +243,13 @@ impl<B: BondLaw> Solver<B> {
 pub(super) struct ShearTangent {
     pub across: f64,
     pub along: f64,
-    pub dir: V3,
+    pub dir: Vector3<f64>,
 }
 
 impl ShearTangent {
     /// The shear force `−T ds` of a tangential displacement `ds`.
-    pub fn force(&self, ds: V3) -> V3 {
-        let t = self.dir;
-        let on = scale(t, dot(ds, t));
-        sub(scale(sub(ds, on), -self.across), scale(on, self.along))
+    pub fn force(&self, ds: Vector3<f64>) -> Vector3<f64> {
+        let on = self.dir * ds.dot(&self.dir);
+        (ds - on) * -self.across - on * self.along
     }
 }
