@@ -1,5 +1,5 @@
 //! Fuzz target: the material decoder (`MaterialSource::parse`, `set`
-//! overrides, `validate`, `resolve` against a header), issue 24 item 8.
+//! overrides, `validate`, `resolve` against a header).
 //! Seeds: the shipped `materials/*.toml`. Each case parses a mutated
 //! material (key/value edits and byte mutations, see
 //! `protocol/tests/support/fuzz_toml.rs`), applies up to two random

@@ -1,5 +1,5 @@
-//! The consumer checks what a recording says before it relaxes anything
-//! (issue 24, rows 7 and 13): every value refused names the header key or
+//! The consumer checks what a recording says before it relaxes anything:
+//! every value refused names the header key or
 //! the frame and the value, and ends the run with that status.
 
 mod common;
@@ -23,10 +23,10 @@ fn with_header(h: RecordingHeader, frames: u64) -> Vec<Message> {
     msgs
 }
 
-/// Row 13: a header with keyframe_interval 0, or a force scale that is
+/// A header with keyframe_interval 0, or a force scale that is
 /// not a positive finite number, is refused by key and value.
 #[test]
-fn row13_header_values_are_checked() {
+fn header_values_are_checked() {
     let mut h = header([5, 5, 10], 1e-8);
     h.keyframe_interval = 0;
     let s = status_of(with_header(h, 2));
@@ -40,11 +40,11 @@ fn row13_header_values_are_checked() {
     }
 }
 
-/// Row 13: a frame whose time is negative or earlier than the previous
+/// A frame whose time is negative or earlier than the previous
 /// frame's, or whose saturation is outside 0..=1, is refused by frame
 /// number and value; the frames before it are kept.
 #[test]
-fn row13_frame_times_and_saturations_are_checked() {
+fn frame_times_and_saturations_are_checked() {
     type Damage = fn(&mut protocol::ForceFrame);
     let cases: [(u64, Damage, &str); 4] = [
         (0, |f| f.time_s = -1.0, "frame 0: time_s = -1 s"),
@@ -76,11 +76,11 @@ fn row13_frame_times_and_saturations_are_checked() {
     }
 }
 
-/// Row 7: a recording with a header and no force frames (a consumer's
+/// A recording with a header and no force frames (a consumer's
 /// own output, a visualisation file) is refused by name, not reported
 /// "complete" with 0 frames.
 #[test]
-fn row7_a_recording_without_force_frames_is_refused() {
+fn a_recording_without_force_frames_is_refused() {
     let s = status_of(vec![Message::Header(header([5, 5, 10], 1e-8))]);
     assert!(s.contains("no force frames (/pnm/forces)"), "{s}");
     assert_ne!(s, "complete");

@@ -1,5 +1,5 @@
-//! Issue 24, row 13 (material side): `particle_radius_m = nan` in a
-//! material was accepted and the run "stalled" naming no key. Every
+//! The material side of the input checks: `particle_radius_m = nan` in a
+//! material used to be accepted and the run "stalled" naming no key. Every
 //! non-positive or non-finite radius, in the file or with `--set`, is
 //! refused at set-up: exit 2, naming the file, key and value, with an
 //! existing `--out` left byte-identical and nothing written.
@@ -19,7 +19,7 @@ fn root() -> PathBuf {
 }
 
 #[test]
-fn row13_a_material_radius_that_is_nan_or_not_positive_is_refused_by_key() {
+fn a_material_radius_that_is_nan_or_not_positive_is_refused_by_key() {
     let d = scratch(env!("CARGO_TARGET_TMPDIR"), "dem-material-values", "radius");
     // A real producer recording (the fuzz corpus of the protocol crate).
     let input = root().join("protocol/tests/corpus/producer-stream.mcap");

@@ -1,4 +1,4 @@
-//! The `dem-consumer` binary never loses a recording (issue 24): an output
+//! The `dem-consumer` binary never loses a recording: an output
 //! that is an input is refused, a run refused at set-up leaves an existing
 //! output as it was, a write error (full device or disk, closed pipe,
 //! closed stdout or stderr) is an error exit, never a success or a panic.
@@ -66,7 +66,7 @@ fn sh(script: &str, cwd: &Path) -> Output {
     sh_in(BIN, &[&material()], script, cwd)
 }
 
-/// Row 1: `--out` that is the input recording (the same name, `./`
+/// `--out` that is the input recording (the same name, `./`
 /// against an absolute path, a symlink, a hard link, stdin), the material
 /// file, or an `--out-dir` whose generated name is the input, is refused
 /// before anything is opened, naming both, exit 2; the input is intact.
@@ -110,7 +110,7 @@ fn an_output_that_is_an_input_is_refused() {
     assert!(partials(&d).is_empty(), "{:?}", partials(&d));
 }
 
-/// Row 3: a run refused at set-up (missing input, bad material value,
+/// A run refused at set-up (missing input, bad material value,
 /// input is a directory, unknown key) exits 2, as the README says, and
 /// leaves an existing `--out` byte-identical with no temporary behind.
 #[test]
@@ -227,12 +227,12 @@ fn frames_done(m: &[Message]) -> usize {
         .count()
 }
 
-/// Row 5: a replay killed with SIGKILL (or by the OOM killer) leaves its
+/// A replay killed with SIGKILL (or by the OOM killer) leaves its
 /// output under the temporary name, readable up to the last frame it
 /// finished: the header, then every frame's records in order, then an
 /// error saying the file is a killed run's, cut after them.
 #[test]
-fn row5_a_killed_replay_leaves_every_finished_frame_readable() {
+fn a_killed_replay_leaves_every_finished_frame_readable() {
     let d = dir_with("killed", 2000);
     let mut child = consumer(&["--input", "in.mcap", "--out", "out.mcap"], &d)
         .spawn()
@@ -272,11 +272,11 @@ fn row5_a_killed_replay_leaves_every_finished_frame_readable() {
     );
 }
 
-/// Row 2: two SIGTERMs at once (what `timeout` sends: to the child and to
+/// Two SIGTERMs at once (what `timeout` sends: to the child and to
 /// its process group) still end the replay cleanly: exit 143, the
 /// finished output (status "interrupted …") in place, no temporary left.
 #[test]
-fn row2_two_signals_at_once_finish_the_output() {
+fn two_signals_at_once_finish_the_output() {
     let d = dir_with("two-signals", 2000);
     let mut child = consumer(&["--input", "in.mcap", "--out", "out.mcap"], &d)
         .stderr(Stdio::null())
@@ -298,11 +298,11 @@ fn row2_two_signals_at_once_finish_the_output() {
     assert!(partials(&d).is_empty(), "{:?}", partials(&d));
 }
 
-/// Row 6: a frame interrupted before the dynamic engine first measured
+/// A frame interrupted before the dynamic engine first measured
 /// its balance (here it never would: the check interval is 10⁹ steps) is
 /// an interruption, not "a non-finite unbalanced_ratio (inf)".
 #[test]
-fn row6_an_interrupt_is_reported_as_an_interrupt() {
+fn an_interrupt_is_reported_as_an_interrupt() {
     let d = dir("row6");
     let child = consumer(&["--input", "in.mcap", "--out", "out.mcap"], &d)
         .args(["--set", "relaxation.max_steps=2000000000"])
@@ -391,10 +391,10 @@ fn the_static_engine_stops_during_a_factorisation() {
     assert!(matches!(msgs.last(), Some(Message::Summary(_))));
 }
 
-/// Row 10: `--input` or `--out` a FIFO that nobody opens from the other
+/// `--input` or `--out` a FIFO that nobody opens from the other
 /// end waits, but SIGTERM ends the wait: exit 143 at once, naming it.
 #[test]
-fn row10_a_fifo_without_partner_is_interruptible() {
+fn a_fifo_without_partner_is_interruptible() {
     let d = dir("fifo");
     assert!(
         Command::new("mkfifo")
@@ -422,10 +422,10 @@ fn row10_a_fifo_without_partner_is_interruptible() {
     }
 }
 
-/// Row 8: a material file is read with a size cap: `/dev/zero` is refused
+/// A material file is read with a size cap: `/dev/zero` is refused
 /// at once (exit 2) naming the file and the limit.
 #[test]
-fn row8_material_files_are_read_with_a_size_cap() {
+fn material_files_are_read_with_a_size_cap() {
     let d = dir("size-cap");
     let t0 = std::time::Instant::now();
     let o = Command::new(BIN)
@@ -445,12 +445,12 @@ fn row8_material_files_are_read_with_a_size_cap() {
     assert!(!d.join("x.mcap").exists());
 }
 
-/// Row 9: a header whose lattice cannot be replayed in the memory the
+/// A header whose lattice cannot be replayed in the memory the
 /// process may use (a forged 1000³ lattice) is refused before anything is
 /// allocated, with the need and the limit: the run ends with that status
 /// in a complete output, never an allocation abort.
 #[test]
-fn row9_a_header_too_large_for_memory_is_refused_with_the_figures() {
+fn a_header_too_large_for_memory_is_refused_with_the_figures() {
     let d = dir("memory");
     let mut sink = McapSink::create_file(&d.join("forged.mcap")).unwrap();
     let mut h = header([5, 5, 10], 1e-8);
@@ -479,10 +479,10 @@ fn row9_a_header_too_large_for_memory_is_refused_with_the_figures() {
     }
 }
 
-/// Row 14: `--threads` is capped at 8 per available core; more (or 0) is
+/// `--threads` is capped at 8 per available core; more (or 0) is
 /// refused at once (exit 2) naming the value and the allowed range.
 #[test]
-fn row14_threads_are_capped_at_a_multiple_of_the_cores() {
+fn threads_are_capped_at_a_multiple_of_the_cores() {
     let d = dir("threads");
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let max = (8 * cores).to_string();

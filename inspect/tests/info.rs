@@ -81,7 +81,7 @@ fn info_counts_topics_it_does_not_decode() {
     assert_eq!(scene.schema_encoding, "jsonschema");
 }
 
-/// Item D of issue 24 (row 5: a recording cut by `kill -9`, a full disk):
+/// A recording cut by `kill -9` or a full disk:
 /// `info` of a file with no summary section and its last chunk cut lists
 /// the complete messages before the cut, with counts per topic, and says
 /// the file is partial; the binary prints it, warns on stderr and exits 0

@@ -1,4 +1,4 @@
-//! The `pnm-inspect` binary never overwrites what it reads (issue 24): a
+//! The `pnm-inspect` binary never overwrites what it reads: a
 //! `scene` output that is the input or an `--also` file, and a `plot` or
 //! `export-vtk` directory holding an input under a name the command
 //! writes, are refused before anything is opened; bad input exits 2 with
@@ -40,7 +40,7 @@ fn fixture(name: &str) -> std::path::PathBuf {
     d
 }
 
-/// Row 4 (and row 1 for `scene`): OUT a hard link of IN, a symlink to it,
+/// OUT a hard link of IN, a symlink to it,
 /// IN spelled `./` against an absolute OUT, or OUT = an `--also` file, is
 /// refused naming both, with exit 2; both inputs are intact.
 #[test]
@@ -71,7 +71,7 @@ fn a_scene_output_that_is_an_input_is_refused() {
     assert!(partials(&d).is_empty(), "{:?}", partials(&d));
 }
 
-/// Row 1 for the directory outputs: an input recording that sits in the
+/// For the directory outputs: an input recording that sits in the
 /// `plot` or `export-vtk` directory under a name the command writes is
 /// refused (exit 2) before anything is written; other files there are
 /// not the command's business.
@@ -108,7 +108,7 @@ fn an_output_directory_holding_an_input_under_a_written_name_is_refused() {
     assert!(partials(&d.join("figs")).is_empty());
 }
 
-/// Row 3: bad input (missing input, a directory, not a recording, a bad
+/// Bad input (missing input, a directory, not a recording, a bad
 /// option value) exits 2 and leaves an existing OUT byte-identical; a
 /// finished `scene` replaces it and leaves no temporary behind.
 #[test]

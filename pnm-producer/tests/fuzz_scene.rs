@@ -1,6 +1,6 @@
 //! Fuzz target: the scene decoder (`Scene::load`: TOML, `--set`
-//! overrides, array lengths, validation, the radii file it names), issue 24
-//! item 8. Seeds: the shipped `scenes/*.toml` and `default-scene.toml`, a
+//! overrides, array lengths, validation, the radii file it names).
+//! Seeds: the shipped `scenes/*.toml` and `default-scene.toml`, a
 //! valid radii file. Each case writes a mutated scene (key/value edits
 //! and byte mutations, see `support/fuzz_toml.rs`), sometimes a mutated
 //! radii file it names and 1–2 random `--set` overrides, and loads it.

@@ -1,5 +1,4 @@
-//! Scene values are refused by key before anything runs (issue 24, row
-//! 13): arrays of the exact length, every positive quantity within a range
+//! Scene values are refused by key before anything runs: arrays of the exact length, every positive quantity within a range
 //! whose arithmetic stays finite. Exit 2, nothing written.
 
 #[path = "../../protocol/tests/support/exits.rs"]
@@ -9,12 +8,12 @@ use exits::*;
 
 const BIN: &str = env!("CARGO_BIN_EXE_pnm-producer");
 
-/// Row 13: `lattice.particles` with a fourth element (a number, −1 or a
+/// `lattice.particles` with a fourth element (a number, −1 or a
 /// string) is refused instead of losing it; `forces.scale_n = 1e308`,
 /// `lattice.particle_radius_m = 1e300` (infinite forces, NaN rates before)
 /// and other out-of-range magnitudes are refused naming key and range.
 #[test]
-fn row13_scene_values_are_checked_by_key() {
+fn scene_values_are_checked_by_key() {
     let d = scratch(env!("CARGO_TARGET_TMPDIR"), "pnm-input-validation", "row13");
     for (set, needles) in [
         (
@@ -58,7 +57,7 @@ fn row13_scene_values_are_checked_by_key() {
     assert!(partials(&d).is_empty(), "{:?}", partials(&d));
 }
 
-/// Issue 24, item E: `air.gas_pressure_pa=1e30` stalled ("evaporates 0
+/// `air.gas_pressure_pa=1e30` used to stall the drying ("evaporates 0
 /// kg/s") naming no key. Every air and liquid property has a physical
 /// range; a value outside it (either side, and NaN) exits 2 naming the
 /// key, the value and the range, and writes nothing.

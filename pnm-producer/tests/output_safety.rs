@@ -1,4 +1,4 @@
-//! The `pnm-producer` binary never loses a recording (issue 24): an output
+//! The `pnm-producer` binary never loses a recording: an output
 //! that is an input is refused, a run refused at set-up leaves an existing
 //! output as it was, a write error (full device, closed pipe, closed
 //! stdout) is an error exit, never a success or a panic.
@@ -34,7 +34,7 @@ fn sh(script: &str, cwd: &Path) -> Output {
     sh_in(BIN, &[], script, cwd)
 }
 
-/// Row 1: `--out` naming the scene file, however spelled (the same name,
+/// `--out` naming the scene file, however spelled (the same name,
 /// `./` against an absolute path, a symlink, a hard link), or the radii
 /// file, is refused before anything is opened, naming both, exit 2; the
 /// inputs are intact.
@@ -75,7 +75,7 @@ fn an_output_that_is_the_scene_is_refused() {
     assert!(partials(&d).is_empty(), "{:?}", partials(&d));
 }
 
-/// Row 3: a run refused at set-up (missing scene, bad value, scene is a
+/// A run refused at set-up (missing scene, bad value, scene is a
 /// directory) exits 2 and leaves an existing `--out` byte-identical, with
 /// no temporary file left behind.
 #[test]
@@ -137,7 +137,7 @@ fn write_errors_fail_and_keep_the_old_output() {
     assert!(partials(&d).is_empty(), "{:?}", partials(&d));
 }
 
-/// Row 11: printing the scene to a closed pipe or a full device is an
+/// Printing the scene to a closed pipe or a full device is an
 /// error exit (1, with a message), never a panic (101); so is a summary
 /// that cannot be written to stderr.
 #[test]
@@ -165,7 +165,7 @@ fn printing_to_a_closed_or_full_stdout_is_an_error_not_a_panic() {
     assert_eq!(o.status.code(), Some(1));
 }
 
-/// Row 12: `--out -` with stdout closed is refused (exit 2, naming
+/// `--out -` with stdout closed is refused (exit 2, naming
 /// stdout) instead of writing the recording nowhere; a stream into a pipe
 /// whose reader has gone is exit 1, not a panic; `/dev/null` opened for
 /// writing (`> /dev/null`) still takes a stream.
@@ -186,7 +186,7 @@ fn a_stream_to_a_closed_stdout_is_an_error() {
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
-/// Row 1: while a run writes, an existing `--out` keeps its content (the
+/// While a run writes, an existing `--out` keeps its content (the
 /// recording grows in `.NAME.partial-<pid>`); an interrupted run ends
 /// cleanly, so its finished recording (status "interrupted") replaces the
 /// old file, with exit 130 and no temporary left.
@@ -236,12 +236,12 @@ fn frames_written(m: &[Message]) -> usize {
     m.iter().filter(|m| matches!(m, Message::Forces(_))).count()
 }
 
-/// Row 5: a run killed with SIGKILL (or by the OOM killer) leaves its
+/// A run killed with SIGKILL (or by the OOM killer) leaves its
 /// recording under the temporary name, readable up to the last frame it
 /// finished: every frame readable before the kill still is, in order, and
 /// the reader's error says the file is a killed run's, cut after them.
 #[test]
-fn row5_a_killed_run_leaves_every_finished_frame_readable() {
+fn a_killed_run_leaves_every_finished_frame_readable() {
     let d = dir("killed");
     let mut child = Command::new(BIN)
         .args(["--quiet", "--set", "lattice.particles=[20,20,40]"])
@@ -282,10 +282,10 @@ fn row5_a_killed_run_leaves_every_finished_frame_readable() {
     );
 }
 
-/// Row 5: `--chunks` takes `frame` or a size; anything else is a usage
+/// `--chunks` takes `frame` or a size; anything else is a usage
 /// error (exit 2) naming the value, before anything is written.
 #[test]
-fn row5_chunking_is_a_setting() {
+fn chunking_is_a_setting() {
     let d = dir("chunks");
     let o = run(&["--chunks", "lots", "--out", "x.mcap", "--quiet"], &d);
     fails(&o, 2, &["lots", "frame"]);
@@ -300,11 +300,11 @@ fn row5_chunking_is_a_setting() {
     }
 }
 
-/// Row 2: two SIGTERMs at once (what `timeout` sends: to the child and to
+/// Two SIGTERMs at once (what `timeout` sends: to the child and to
 /// its process group) still end the run cleanly: exit 143, the finished
 /// recording (status "interrupted") in place, no temporary left.
 #[test]
-fn row2_two_signals_at_once_finish_the_recording() {
+fn two_signals_at_once_finish_the_recording() {
     let d = dir("two-signals");
     let mut child = Command::new(BIN)
         .args(["--quiet", "--set", "lattice.particles=[20,20,40]"])
@@ -334,10 +334,10 @@ fn row2_two_signals_at_once_finish_the_recording() {
     assert!(partials(&d).is_empty(), "{:?}", partials(&d));
 }
 
-/// Row 10: `--out` a FIFO that no reader opens waits, but SIGTERM ends
+/// `--out` a FIFO that no reader opens waits, but SIGTERM ends
 /// the wait: exit 143 at once, naming the FIFO.
 #[test]
-fn row10_an_output_fifo_without_reader_is_interruptible() {
+fn an_output_fifo_without_reader_is_interruptible() {
     let d = dir("fifo");
     assert!(
         Command::new("mkfifo")
@@ -365,11 +365,11 @@ fn row10_an_output_fifo_without_reader_is_interruptible() {
     );
 }
 
-/// Row 8: a scene or radii file is read with a size cap: `/dev/zero` or
+/// A scene or radii file is read with a size cap: `/dev/zero` or
 /// a file far larger than any scene is refused at once (exit 2) naming
 /// the file and the limit, with no output written.
 #[test]
-fn row8_scene_and_radii_files_are_read_with_a_size_cap() {
+fn scene_and_radii_files_are_read_with_a_size_cap() {
     let d = dir("size-cap");
     std::fs::write(d.join("huge.toml"), "# padding\n".repeat(200_000)).unwrap();
     for (args, file, limit) in [
@@ -399,12 +399,12 @@ fn row8_scene_and_radii_files_are_read_with_a_size_cap() {
     assert!(partials(&d).is_empty(), "{:?}", partials(&d));
 }
 
-/// Row 9: a lattice whose run cannot fit in the memory the process may
+/// A lattice whose run cannot fit in the memory the process may
 /// use (here `ulimit -v` 4 GB; the scene's own cap is 5·10⁷ particles) is
 /// refused before anything is allocated, naming the key, the need and the
 /// limit: exit 2, never an allocation abort.
 #[test]
-fn row9_a_lattice_too_large_for_memory_is_refused_with_the_figures() {
+fn a_lattice_too_large_for_memory_is_refused_with_the_figures() {
     let d = dir("memory");
     let o = sh(
         "ulimit -v 4000000; exec \"$0\" --set 'lattice.particles=[368,368,368]' --out x.mcap",

@@ -1,6 +1,5 @@
 //! `protocol::input`: text inputs read with a size cap, and the memory
-//! limit a run's need is checked against (issue 24, rows 8 and 9 at the
-//! library level; the binaries' `output_safety.rs` run the command lines).
+//! limit a run's need is checked against (at the library level; the binaries' `output_safety.rs` run the command lines).
 
 mod common;
 
@@ -10,11 +9,11 @@ use std::time::{Duration, Instant};
 use common::temp_path;
 use protocol::input::{check_memory, human_bytes, memory_limit, read_text};
 
-/// Row 8: a file within the cap reads whole; one above it (checked by its
+/// A file within the cap reads whole; one above it (checked by its
 /// size, before reading), an endless device, a directory and non-UTF-8
 /// bytes are errors saying which limit or why.
 #[test]
-fn row8_text_inputs_are_capped() {
+fn text_inputs_are_capped() {
     let path = temp_path("row8.toml");
     std::fs::write(&path, "a = 1\n").unwrap();
     assert_eq!(read_text(&path, 6, "scene file").unwrap(), "a = 1\n");
@@ -45,10 +44,10 @@ fn row8_text_inputs_are_capped() {
     std::fs::remove_file(&path).ok();
 }
 
-/// Row 9: the limit is known on Linux (at most the machine's memory) and
+/// The limit is known on Linux (at most the machine's memory) and
 /// a need above it is refused with both figures; one below it passes.
 #[test]
-fn row9_memory_needs_are_checked_against_the_limit() {
+fn memory_needs_are_checked_against_the_limit() {
     let (limit, source) = memory_limit().expect("Linux reports its memory");
     assert!(limit > 0 && !source.is_empty());
     assert!(check_memory(1 << 20, "a small run").is_ok());

@@ -1,5 +1,5 @@
-//! A file a killed writer leaves is readable up to its last frame (issue
-//! 24, row 5 at the library level; the binaries' `output_safety.rs` tests
+//! A file a killed writer leaves is readable up to its last frame (at the
+//! library level; the binaries' `output_safety.rs` tests
 //! kill real runs with SIGKILL).
 //!
 //! "Killed" here is `std::mem::forget` of the sink: no destructor runs, not
@@ -18,11 +18,11 @@ fn read_file(path: &std::path::Path) -> (Vec<Message>, Option<ProtocolError>) {
     read_until_error(&mut source)
 }
 
-/// Row 5: with the default chunking every message written before a
+/// With the default chunking every message written before a
 /// checkpoint reads back from the temporary file at any moment, and the
 /// error after them says the file was cut short by a killed run.
 #[test]
-fn row5_every_checkpointed_message_survives_a_kill() {
+fn every_checkpointed_message_survives_a_kill() {
     let msgs = recording(12, 300);
     let path = temp_path("row5-per-frame.mcap");
     let partial = partial_path(&path).unwrap();
@@ -57,11 +57,11 @@ fn row5_every_checkpointed_message_survives_a_kill() {
     std::fs::remove_file(&partial).ok();
 }
 
-/// Row 5, the other way: chunks closed by size only keep small frames in
+/// The other way: chunks closed by size only keep small frames in
 /// one open chunk, which a kill loses whole. This is why the default
 /// closes a chunk at every frame.
 #[test]
-fn row5_size_only_chunks_lose_the_open_chunk() {
+fn size_only_chunks_lose_the_open_chunk() {
     let msgs = recording(12, 300);
     let path = temp_path("row5-by-size.mcap");
     let partial = partial_path(&path).unwrap();
@@ -84,11 +84,11 @@ fn row5_size_only_chunks_lose_the_open_chunk() {
     assert!(err.is_some());
 }
 
-/// Row 5: chunk boundaries depend on the messages only, so the default
+/// Chunk boundaries depend on the messages only, so the default
 /// chunking keeps outputs byte-identical from run to run, and a finished
 /// file reads back whole.
 #[test]
-fn row5_per_frame_chunking_is_deterministic() {
+fn per_frame_chunking_is_deterministic() {
     let msgs = recording(8, 200);
     let write = |name: &str| {
         let path = temp_path(name);
@@ -106,9 +106,9 @@ fn row5_per_frame_chunking_is_deterministic() {
     assert_eq!(write("row5-det-a.mcap"), write("row5-det-b.mcap"));
 }
 
-/// Row 5: the command-line spelling of a chunking (`--chunks`).
+/// The command-line spelling of a chunking (`--chunks`).
 #[test]
-fn row5_chunking_values() {
+fn chunking_values() {
     assert_eq!(Chunking::parse("frame"), Ok(Chunking::PER_FRAME));
     assert_eq!(Chunking::default(), Chunking::PER_FRAME);
     assert_eq!(Chunking::parse("4MiB"), Ok(Chunking::by_size(4 << 20)));

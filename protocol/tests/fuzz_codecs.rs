@@ -1,5 +1,5 @@
 //! Fuzz target: every message codec (`protocol::codec::decode`, JSON and
-//! bincode, one topic at a time), issue 24 item 8. Seeds: the message
+//! bincode, one topic at a time). Seeds: the message
 //! bodies of the committed real recordings (`tests/corpus/`, every topic
 //! the binaries write) and of this crate's test recording (every message
 //! type). Each case mutates a body of one topic (now and then one of

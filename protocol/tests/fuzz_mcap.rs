@@ -1,5 +1,5 @@
-//! Fuzz target: the MCAP record stream reader (`McapSource`), issue 24
-//! item 8. Seeds: real recordings of the binaries committed under
+//! Fuzz target: the MCAP record stream reader (`McapSource`).
+//! Seeds: real recordings of the binaries committed under
 //! `tests/corpus/` (producer file and stream, consumer file; see its
 //! README) and recordings of this crate's writer (file with per-message
 //! chunks, one big chunk, uncompressed stream). Each case mutates them

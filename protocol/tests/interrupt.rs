@@ -106,8 +106,8 @@ fn flag_is_clear_until_a_signal() {
 
 const MODE_ENV: &str = "PROTOCOL_INTERRUPT_MODE";
 
-/// In the child: the situations of issue 24 rows 2 and 10, selected by
-/// `MODE_ENV` = `MODE:PATH`.
+/// In the child: repeated signals during a write and the finish, and a
+/// FIFO opened without a partner, selected by `MODE_ENV` = `MODE:PATH`.
 #[test]
 fn child_mode() {
     let Some(spec) = std::env::var_os(MODE_ENV) else {
@@ -249,10 +249,10 @@ fn assert_complete(path: &std::path::Path) {
     assert_eq!(summary.stats.unwrap().message_count, msgs.len() as u64);
 }
 
-/// Row 2: two SIGTERMs at once (what `timeout` sends: to the child and to
+/// Two SIGTERMs at once (what `timeout` sends: to the child and to
 /// its process group) still finish the file: exit 143, complete recording.
 #[test]
-fn row2_two_signals_at_once_still_finish_the_file() {
+fn two_signals_at_once_still_finish_the_file() {
     let path = temp_path("row2-two-signals.mcap");
     let (mut child, _lines) = spawn_mode("slow-finish", &path);
     signal("-TERM", &child);
@@ -262,11 +262,11 @@ fn row2_two_signals_at_once_still_finish_the_file() {
     std::fs::remove_file(path).ok();
 }
 
-/// Row 2: signals that arrive while the file is being finished are
+/// Signals that arrive while the file is being finished are
 /// ignored, with a note; the file is finished and the exit is that of the
 /// first signal.
 #[test]
-fn row2_signals_during_the_finish_are_ignored() {
+fn signals_during_the_finish_are_ignored() {
     let path = temp_path("row2-during-finish.mcap");
     let (mut child, mut lines) = spawn_mode("slow-finish", &path);
     signal("-INT", &child);
@@ -281,10 +281,10 @@ fn row2_signals_during_the_finish_are_ignored() {
     std::fs::remove_file(path).ok();
 }
 
-/// Row 2: code that never looks at the flag survives two signals and
+/// Code that never looks at the flag survives two signals and
 /// ends at once on the third, saying why.
 #[test]
-fn row2_a_third_signal_ends_code_that_never_polls() {
+fn a_third_signal_ends_code_that_never_polls() {
     let (mut child, lines) = spawn_mode("never-polls", &temp_path("unused"));
     signal("-INT", &child);
     signal("-INT", &child);
@@ -295,11 +295,11 @@ fn row2_a_third_signal_ends_code_that_never_polls() {
     assert!(lines.rest().contains("terminating at once"));
 }
 
-/// Row 10: opening a FIFO that nobody opens from the other end, for
+/// Opening a FIFO that nobody opens from the other end, for
 /// reading (a recording) or writing (an output), ends on SIGTERM with an
 /// error saying so, instead of waiting forever.
 #[test]
-fn row10_a_fifo_open_without_partner_is_interruptible() {
+fn a_fifo_open_without_partner_is_interruptible() {
     for (mode, partner) in [("fifo-read", "writer"), ("fifo-write", "reader")] {
         let fifo = temp_path(&format!("row10-{mode}.fifo"));
         std::fs::remove_file(&fifo).ok();

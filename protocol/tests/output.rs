@@ -1,8 +1,7 @@
 //! `protocol::output`, the one place every output file of the three
 //! binaries is created: written under a temporary name, renamed into place
-//! when complete, and refused when it is one of the inputs (issue 24,
-//! rows 1, 3 and 5b at the library level; the binaries' own tests run the
-//! command lines).
+//! when complete, and refused when it is one of the inputs (at the library
+//! level; the binaries' own tests run the command lines).
 
 mod common;
 #[path = "support/exits.rs"]
@@ -23,7 +22,7 @@ fn dir(name: &str) -> PathBuf {
     d
 }
 
-/// Row 1: the target keeps its old content until the new one is complete,
+/// The target keeps its old content until the new one is complete,
 /// and a pending file that is neither committed nor kept leaves nothing.
 #[test]
 fn target_changes_only_on_commit() {
@@ -57,7 +56,7 @@ fn target_changes_only_on_commit() {
     assert_ne!(a.writing_to(), b.writing_to());
 }
 
-/// Row 1: devices are written in place (never renamed over), directories
+/// Devices are written in place (never renamed over), directories
 /// and nameless paths are refused with the path in the message.
 #[test]
 fn devices_in_place_directories_refused() {
@@ -72,13 +71,13 @@ fn devices_in_place_directories_refused() {
     assert!(err.to_string().contains("devices"), "{err}");
     assert!(PendingFile::create(Path::new("/")).is_err());
 
-    // /dev/full: the write error reaches the caller (row 5b).
+    // /dev/full: the write error reaches the caller.
     let err = write_file(Path::new("/dev/full"), |w| w.write_all(&[0; 1 << 17]))
         .expect_err("a full device");
     assert!(err.to_string().contains("/dev/full"), "{err}");
 }
 
-/// Row 1: the same file by device and inode, however spelled: the same
+/// The same file by device and inode, however spelled: the same
 /// path, `./` against absolute, a symlink, a hard link, stdin.
 #[test]
 fn an_output_that_is_an_input_is_refused() {
@@ -147,7 +146,7 @@ fn mcap_file_sink_replaces_the_old_file_only_when_finished() {
     assert!(partials(&d).is_empty(), "{:?}", partials(&d));
 }
 
-/// Row 3: a directory given as a recording is refused when opened, naming
+/// A directory given as a recording is refused when opened, naming
 /// it, instead of failing at the first read after the outputs are open.
 #[test]
 fn a_directory_is_not_a_recording() {

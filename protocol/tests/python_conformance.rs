@@ -3,8 +3,8 @@
 //! count, and parses every JSON message with `json.loads`.
 //!
 //! Python: `$MCAP_PYTHON`, else `<workspace>/.venv/bin/python`, which
-//! `scripts/test-setup` creates with the `mcap` package (issue 24, row 15:
-//! the README's test command runs it first). Without it the test fails
+//! `scripts/test-setup` creates with the `mcap` package (the README's
+//! test command runs it first). Without it the test fails
 //! naming that script; it never passes without checking.
 
 mod common;
@@ -84,7 +84,7 @@ fn check(report: &serde_json::Value, msgs: &[Message], seekable: bool) {
     }
 }
 
-/// Row 15: the official Python reader reads a file and a captured stream
+/// The official Python reader reads a file and a captured stream
 /// (as a file and from a pipe) with every topic, schema and count; a
 /// missing reader fails this test instead of skipping it.
 #[test]
@@ -120,7 +120,7 @@ fn official_python_reader_reads_files_and_streams() {
     std::fs::remove_file(captured).ok();
 }
 
-/// Row 15: the set-up script the failure message names exists and is
+/// The set-up script the failure message names exists and is
 /// executable (the README's test command runs it before `cargo test`).
 #[test]
 fn the_setup_script_named_by_the_failure_exists() {

@@ -1,4 +1,4 @@
-//! A small structured-mutation fuzzer for the decoders (issue 24, item 8),
+//! A small structured-mutation fuzzer for the decoders,
 //! on the stable toolchain and without dependencies: a deterministic RNG
 //! (SplitMix64), mutators over a seed corpus of real inputs, and a driver
 //! that runs each case under `catch_unwind` with a watchdog. Included with
