@@ -113,6 +113,34 @@ impl RigidBodyHold {
         }
     }
 
+    /// `(Σ x_p, Σ r_p × x_p)` over the particles, in particle order.
+    fn sums(&self, x: &[[f64; 3]]) -> (Vector3<f64>, Vector3<f64>) {
+        let (mut sum, mut moment) = (Vector3::zeros(), Vector3::zeros());
+        for (&x, r) in x.iter().zip(&self.reference_m) {
+            let x = Vector3::from(x);
+            sum += x;
+            moment += r.cross(&x);
+        }
+        (sum, moment)
+    }
+
+    /// The held rigid-body part `a + b × r` of a per-particle field with
+    /// sums `(Σ x, Σ r × x)` over `n` particles: its mean, and its
+    /// rotation about the reference centroid when that is held (`Σ r = 0`,
+    /// so the mean does not enter the moment).
+    fn rigid_part(
+        &self,
+        (sum, moment): (Vector3<f64>, Vector3<f64>),
+        n: usize,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let turn = if self.rotation {
+            self.orbital_inv * moment
+        } else {
+            Vector3::zeros()
+        };
+        (sum * (1.0 / n as f64), turn)
+    }
+
     /// Remove the mass-weighted rigid-body part of the displacement and of
     /// the velocity (equal particle masses, as every lattice has).
     fn remove(&self, particles: &mut Particles, spins: bool) {
@@ -120,32 +148,18 @@ impl RigidBodyHold {
         if n == 0 || particles.inverse_mass_kg.contains(&0.0) {
             return;
         }
-        let inv_n = 1.0 / n as f64;
-        let (mut su, mut sv, mut sw) = (Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
-        let (mut ru, mut rv) = (Vector3::zeros(), Vector3::zeros());
-        for (p, r) in self.reference_m.iter().enumerate() {
-            let u = Vector3::from(particles.displacement_m[p]);
-            let v = Vector3::from(particles.velocity_m_s[p]);
-            su += u;
-            sv += v;
-            ru += r.cross(&u);
-            rv += r.cross(&v);
-            if spins {
-                sw += Vector3::from(particles.angular_velocity_rad_s[p]);
-            }
-        }
-        let (shift, drift) = (su * inv_n, sv * inv_n);
-        // Σ r = 0, so the translation does not enter the moments.
-        let (turn, spin) = if self.rotation {
-            let turn = self.orbital_inv * ru;
-            let spin = if spins {
-                self.with_spins_inv * (rv + sw * self.spin_per_mass_m2)
-            } else {
-                self.orbital_inv * rv
-            };
-            (turn, spin)
+        let (shift, turn) = self.rigid_part(self.sums(&particles.displacement_m), n);
+        let (sv, rv) = self.sums(&particles.velocity_m_s);
+        let (drift, spin) = if spins && self.rotation {
+            // Integrated spins carry angular momentum too: Ω takes them.
+            let sw = particles
+                .angular_velocity_rad_s
+                .iter()
+                .fold(Vector3::zeros(), |a, &w| a + Vector3::from(w));
+            let spin = self.with_spins_inv * (rv + sw * self.spin_per_mass_m2);
+            (sv * (1.0 / n as f64), spin)
         } else {
-            (Vector3::zeros(), Vector3::zeros())
+            self.rigid_part((sv, rv), n)
         };
         for (p, r) in self.reference_m.iter().enumerate() {
             let u = &mut particles.displacement_m[p];
@@ -176,18 +190,7 @@ impl RigidBodyHold {
         if n == 0 || particles.inverse_mass_kg.contains(&0.0) {
             return net.iter().map(|&f| Vector3::from(f).norm()).sum();
         }
-        let (mut sf, mut sm) = (Vector3::zeros(), Vector3::zeros());
-        for (&f, r) in net.iter().zip(&self.reference_m) {
-            let f = Vector3::from(f);
-            sf += f;
-            sm += r.cross(&f);
-        }
-        let mean = sf * (1.0 / n as f64);
-        let turn = if self.rotation {
-            self.orbital_inv * sm
-        } else {
-            Vector3::zeros()
-        };
+        let (mean, turn) = self.rigid_part(self.sums(net), n);
         net.iter()
             .zip(&self.reference_m)
             .map(|(&f, r)| (Vector3::from(f) - (mean + turn.cross(r))).norm())
