@@ -9,9 +9,9 @@
 //! outputs of its own slots and of the slots below it (evaluated earlier in
 //! this pass) in a fixed order, applies local damping and is integrated
 //! (leapfrog). Every slot writes only its own state and output.
-//! A bond law with a four-lane path (the parallel bond, with rotation)
-//! runs four slots at a time where the CPU has AVX2 (lane operations in
-//! [`simd`]), bit-identical to the one-at-a-time code.
+//! A bond law with a four-lane path (all three laws) runs four slots at a
+//! time where the CPU has AVX2 ([`simd`]), bit-identical to the
+//! one-at-a-time code.
 //!
 //! Threads split the lattice into slabs of z-layers. The z-bonds crossing a
 //! slab boundary are evaluated first (one layer of bonds), then every slab
@@ -516,10 +516,9 @@ fn dir_run<B: BondLaw, const ROT: bool, const VISC: bool>(
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
     if B::LANES
-        && ROT
         && let Some(lanes) = h.lanes
     {
-        done = B::lanes::<VISC>(lanes, h, &mut run, &mut acc);
+        done = simd::run::<B, ROT, VISC>(lanes, h, &mut run, &mut acc);
     }
     scalar_range::<B, ROT, VISC>(h, &mut run, &mut acc, done, n);
     sums.force_n[d] = acc.elastic;

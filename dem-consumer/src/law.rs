@@ -10,7 +10,7 @@
 //!   ([`BondLaw::KEYS`], [`BondLaw::from_keys`]);
 //! * its force and moment update in the explicit kernel
 //!   ([`BondLaw::slot`]), and optionally a four-lane version
-//!   ([`BondLaw::LANES`], `BondLaw::lanes`);
+//!   ([`BondLaw::LANES`], `BondLaw::group`);
 //! * its springs, which the time-step bound, the damping table and the
 //!   static engine's linearised stiffness use ([`BondLaw::springs`]);
 //! * its load in the static engine's small-displacement statics
@@ -150,7 +150,7 @@ pub(crate) trait BondLaw:
     const GRIPS_CONTACT: bool;
     /// While intact it adds [`Self::springs`] beside the contact's.
     const ADDS_SPRINGS: bool;
-    /// It has a four-lane kernel path (`lanes`), used with rotation.
+    /// It has a four-lane kernel path (`group`).
     const LANES: bool = false;
 
     /// Constants of one kernel step, derived once from the law.
@@ -183,16 +183,19 @@ pub(crate) trait BondLaw:
         locked: bool,
     ) -> BondPart;
 
-    /// Four slots at a time (see `crate::kernel`'s lane path); returns how
-    /// many slots of the run it evaluated.
+    /// Slots `at..at + 4` of a run, four lanes at a time (see
+    /// `crate::kernel::simd`), bit-identical to [`Self::slot`] on each;
+    /// returns false, having stored nothing, to have the scalar code do
+    /// the group (a law does so when one of the four bonds breaks).
     #[cfg(target_arch = "x86_64")]
-    fn lanes<const VISC: bool>(
+    fn group<const ROT: bool, const VISC: bool>(
         _s: pulp::x86::V3,
         _h: &crate::kernel::Hot<Self>,
         _r: &mut crate::kernel::Run<'_>,
         _acc: &mut crate::kernel::Acc<'_>,
-    ) -> usize {
-        0
+        _at: usize,
+    ) -> bool {
+        false
     }
 
     /// The bond's load in the static engine's linear statics, in total

@@ -426,52 +426,82 @@ fn forces_far_above_the_strength_break_everything_and_stay_finite() {
 
 #[test]
 fn four_lane_and_scalar_kernels_are_bit_identical() {
-    // Law (determinism): the AVX2 slot path does every lane's arithmetic in
-    // the scalar order, so state and breaks match bit for bit — also
-    // through breaks, contact and friction (surface pulled at 100× the bond
-    // strength), and with 5×5×10's short rows (scalar tails).
-    for dims in [[10, 10, 20], [5, 5, 10]] {
-        let m = source(ALUMINA, &[]).resolve(R, 1e-7).unwrap();
-        let run = |simd: bool| {
-            let mut dem = Dem::new(Lattice::new(dims, R).unwrap(), m.clone(), 1).unwrap();
-            dem.set_simd(simd);
-            let f = capillary_forces(dims, 1e-7, &|_| 1.0);
-            dem.particles.external_force_n.copy_from_slice(&f);
-            dem.external_forces_changed();
-            let mut breaks = Vec::new();
-            let mut sums = Vec::new();
-            for n in 0..2000u64 {
-                sums.push(format!("{:?}", dem.step_with(n % 3 == 0)));
-                breaks.extend(dem.breaks.iter().map(|b| format!("{b:?}")));
-            }
-            let bits =
-                |v: &[[f64; 3]]| -> Vec<u64> { v.iter().flatten().map(|x| x.to_bits()).collect() };
-            let p = &dem.particles;
-            let mut state = vec![
-                bits(&p.displacement_m),
-                bits(&p.velocity_m_s),
-                bits(&p.angular_velocity_rad_s),
-            ];
-            for b in &dem.bonds.dirs {
-                for a in [
-                    &b.contact_shear_n,
-                    &b.bond_shear_n,
-                    &b.bond_moment_nm,
-                    &b.force_n,
-                    &b.moment_lower_nm,
-                    &b.moment_upper_nm,
-                ] {
-                    state.push(bits(a));
+    // Law (determinism): the AVX2 slot path of every bond law does each
+    // lane's arithmetic in the scalar order, so state and breaks match bit
+    // for bit — also through breaks, contact and friction (surface pulled
+    // well past the bonds' strength), with and without rotation, with and
+    // without dashpots, and with 5×5×10's short rows (scalar tails).
+    let cases: [(&str, &str, &[&str], f64); 7] = [
+        ("parallel", ALUMINA, &[], 1e-7),
+        (
+            "parallel, no rotation",
+            ALUMINA,
+            &["effects.rotation=false"],
+            3e-7,
+        ),
+        ("contact bond", GEL, &[], 4e-7),
+        (
+            "contact bond, rotation",
+            GEL,
+            &["effects.rotation=true"],
+            4e-7,
+        ),
+        ("contact bond, undamped", GEL, &["damping.kind=none"], 4e-7),
+        ("none", CONTACTS, &[], 4e-7),
+        ("none, rotation", CONTACTS, &["effects.rotation=true"], 4e-7),
+    ];
+    for (name, text, set, f) in cases {
+        for dims in [[10, 10, 20], [5, 5, 10]] {
+            let m = source(text, set).resolve(R, 1e-7).unwrap();
+            let bonded = !name.starts_with("none");
+            let run = |simd: bool| {
+                let mut dem = Dem::new(Lattice::new(dims, R).unwrap(), m.clone(), 1).unwrap();
+                dem.set_simd(simd);
+                let forces = capillary_forces(dims, f, &|_| 1.0);
+                dem.particles.external_force_n.copy_from_slice(&forces);
+                dem.external_forces_changed();
+                let mut breaks = Vec::new();
+                let mut sums = Vec::new();
+                for n in 0..2000u64 {
+                    sums.push(format!("{:?}", dem.step_with(n % 3 == 0)));
+                    breaks.extend(dem.breaks.iter().map(|b| format!("{b:?}")));
                 }
+                let bits = |v: &[[f64; 3]]| -> Vec<u64> {
+                    v.iter().flatten().map(|x| x.to_bits()).collect()
+                };
+                let p = &dem.particles;
+                let mut state = vec![
+                    bits(&p.displacement_m),
+                    bits(&p.velocity_m_s),
+                    bits(&p.angular_velocity_rad_s),
+                ];
+                for b in &dem.bonds.dirs {
+                    for a in [
+                        &b.contact_shear_n,
+                        &b.bond_shear_n,
+                        &b.bond_moment_nm,
+                        &b.force_n,
+                        &b.moment_lower_nm,
+                        &b.moment_upper_nm,
+                    ] {
+                        state.push(bits(a));
+                    }
+                }
+                (state, breaks, sums, dem.bonds.intact_count())
+            };
+            let (a, b) = (run(true), run(false));
+            if bonded {
+                assert!(
+                    !a.1.is_empty(),
+                    "{name}: the test needs breaks ({} intact)",
+                    a.3
+                );
+                assert!(a.3 > 0, "{name}: and bonds left intact");
             }
-            (state, breaks, sums, dem.bonds.intact_count())
-        };
-        let (a, b) = (run(true), run(false));
-        assert!(!a.1.is_empty(), "the test needs breaks ({} intact)", a.3);
-        assert!(a.3 > 0, "and bonds left intact");
-        assert!(
-            a == b,
-            "{dims:?}: the 4-lane path differs from the scalar one"
-        );
+            assert!(
+                a == b,
+                "{name} {dims:?}: the 4-lane path differs from the scalar one"
+            );
+        }
     }
 }

@@ -1,6 +1,10 @@
-//! Lane operations for four slots at a time in AVX2, chosen at run time
-//! (pulp: safe intrinsics behind a CPU check). A bond law's four-lane path
-//! (`crate::law::BondLaw::lanes`) is written with these.
+//! Four slots at a time in AVX2, chosen at run time (pulp: safe
+//! intrinsics behind a CPU check): the lane operations, the parts of a
+//! slot every law shares (the pair's motion, [`motion`]; the totals,
+//! dashpots and outputs, [`finish`]) and the loop over a run's groups
+//! ([`groups`]). A bond law's four-lane path
+//! (`crate::law::BondLaw::group`) is written with these, and the contact
+//! spring's with `crate::law::contact::ContactLaw::part_lanes`.
 //!
 //! Every lane does exactly the scalar slot's operations in the scalar
 //! order — IEEE add, mul, div and sqrt are the same per lane, and nothing is
@@ -14,11 +18,222 @@
 use core::arch::x86_64::__m256d;
 
 use pulp::x86::V3 as Avx2;
-use pulp::{cast, f64x4, m64x4};
+use pulp::{cast, f64x4, m64, m64x4};
 
+use crate::kernel::{Acc, Hot, Run, scalar_range};
+use crate::law::BondLaw;
+use crate::law::contact::ContactLanes;
 use crate::vec3::V3;
 
 pub(crate) type L3 = [f64x4; 3];
+
+// ---------------------------------------------------------------------------
+// Groups
+
+/// Evaluates the run in groups of four with the law's lane path; returns
+/// how many slots it did (the rest, fewer than four, is left to the scalar
+/// code). A group the law declines (one of its bonds breaks) is redone one
+/// slot at a time by the scalar code, so breaking stays in one place.
+#[inline(always)]
+pub(crate) fn run<B: BondLaw, const ROT: bool, const VISC: bool>(
+    s: Avx2,
+    h: &Hot<B>,
+    r: &mut Run<'_>,
+    acc: &mut Acc<'_>,
+) -> usize {
+    // pulp's `vectorize` left its closure outlined (every intrinsic became
+    // a call, 20× slower), so the AVX2 context is a `target_feature`
+    // function of our own.
+    #[allow(unsafe_code)]
+    // SAFETY: `s` exists only if the CPU has AVX and AVX2 (pulp checked
+    // them at run time), the features `groups` is compiled for.
+    unsafe {
+        groups::<B, ROT, VISC>(s, h, r, acc)
+    }
+}
+
+#[target_feature(enable = "avx,avx2")]
+fn groups<B: BondLaw, const ROT: bool, const VISC: bool>(
+    s: Avx2,
+    h: &Hot<B>,
+    r: &mut Run<'_>,
+    acc: &mut Acc<'_>,
+) -> usize {
+    let n = r.ui.len() / 4 * 4;
+    let mut at = 0;
+    while at < n {
+        if !B::group::<ROT, VISC>(s, h, r, acc, at) {
+            scalar_range::<B, ROT, VISC>(h, r, acc, at, at + 4);
+        }
+        at += 4;
+    }
+    n
+}
+
+/// The lanes of `crate::law::PairMotion` for slots `at..at + 4`, and the
+/// normal relative speed the dashpots need.
+pub(crate) struct MotionLanes {
+    pub n: L3,
+    pub overlap: f64x4,
+    pub vn: f64x4,
+    pub vs: L3,
+    /// Relative spin `ω_j − ω_i` (zero without rotation).
+    pub dw: L3,
+}
+
+/// The pair motion of slots `at..at + 4`: the geometry of
+/// `crate::kernel`'s `geometry`, the relative velocity of its
+/// `slot_forces`.
+#[inline(always)]
+pub(crate) fn motion<B: BondLaw, const ROT: bool>(
+    s: Avx2,
+    h: &Hot<B>,
+    r: &Run<'_>,
+    d: usize,
+    at: usize,
+) -> MotionLanes {
+    let g = at..at + 4;
+    let k = |x: f64| s.splat_f64x4(x);
+    let ui = load(s, &r.ui[g.clone()]);
+    let uj = load(s, &r.uj[g.clone()]);
+    let du = sub3(s, uj, ui);
+    let mut dv = du;
+    dv[d] = s.add_f64x4(dv[d], k(h.two_r));
+    let len = s.sqrt_f64x4(dot3(s, dv, dv));
+    let floor = k(1e-12 * h.two_r);
+    let len = s.select_f64x4(s.cmp_gt_f64x4(len, floor), len, floor);
+    let len_2r = s.add_f64x4(len, k(h.two_r));
+    let inv = s.div_f64x4(k(1.0), s.mul_f64x4(len, len_2r));
+    let n = scale3(s, dv, s.mul_f64x4(len_2r, inv));
+    let overlap = s.mul_f64x4(
+        neg(
+            s,
+            s.add_f64x4(s.mul_f64x4(k(2.0 * h.two_r), du[d]), dot3(s, du, du)),
+        ),
+        s.mul_f64x4(len, inv),
+    );
+
+    let vi = load(s, &r.vi[g.clone()]);
+    let vj = load(s, &r.vj[g.clone()]);
+    let mut vrel = sub3(s, vj, vi);
+    let mut dw = [k(0.0); 3];
+    if ROT {
+        let wi = load(s, &r.wi[g.clone()]);
+        let wj = load(s, &r.wj[g]);
+        vrel = sub3(s, vrel, cross3(s, scale3(s, add3(s, wi, wj), k(h.r)), n));
+        dw = sub3(s, wj, wi);
+    }
+    let vn = dot3(s, vrel, n);
+    let vs = sub3(s, vrel, scale3(s, n, vn));
+    MotionLanes {
+        n,
+        overlap,
+        vn,
+        vs,
+        dw,
+    }
+}
+
+/// The lanes of `crate::law::BondPart` for a group that does not break.
+pub(crate) struct BondLanes {
+    /// Elastic normal force (compression positive) and shear force.
+    pub normal: f64x4,
+    pub shear: L3,
+    /// Moment on the upper particle, dashpots included.
+    pub moment: L3,
+    /// The bond's springs act (selects the viscous coefficient).
+    pub holds: m64x4,
+}
+
+impl BondLanes {
+    /// A law that adds nothing to the contact spring.
+    #[inline(always)]
+    pub(crate) fn none(s: Avx2) -> Self {
+        let zero = s.splat_f64x4(0.0);
+        Self {
+            normal: zero,
+            shear: [zero; 3],
+            moment: [zero; 3],
+            holds: s.splat_m64x4(m64::new(false)),
+        }
+    }
+}
+
+/// The end of `crate::kernel`'s `slot_forces` for slots `at..at + 4`:
+/// the elastic totals (and their magnitude when measured), the dashpots,
+/// and the force and moments stored; the friction count is added.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn finish<B: BondLaw, const ROT: bool, const VISC: bool>(
+    s: Avx2,
+    h: &Hot<B>,
+    r: &mut Run<'_>,
+    acc: &mut Acc<'_>,
+    at: usize,
+    m: &MotionLanes,
+    c: &ContactLanes,
+    b: &BondLanes,
+) {
+    let g = at..at + 4;
+    let k = |x: f64| s.splat_f64x4(x);
+    // Both shear parts lie in the contact plane, so |F|² = F_n² + |F_s|².
+    let shear_elastic = add3(s, c.f_s, b.shear);
+    let normal_elastic = s.add_f64x4(c.f_n, b.normal);
+    if h.measure {
+        let e = s.sqrt_f64x4(s.add_f64x4(
+            s.mul_f64x4(normal_elastic, normal_elastic),
+            dot3(s, shear_elastic, shear_elastic),
+        ));
+        acc.elastic += e.0;
+        acc.elastic += e.1;
+        acc.elastic += e.2;
+        acc.elastic += e.3;
+    } else {
+        // The scalar path adds 0.0 per slot: a no-op on the sum, which
+        // starts at +0 and only grows.
+    }
+    let mut normal_total = normal_elastic;
+    let mut shear_total = shear_elastic;
+    if VISC {
+        // State index: bit 0 = contact spring, bit 1 = bond holds.
+        let t = &h.viscous;
+        let pick = |x: &[f64; 4]| {
+            s.select_f64x4(
+                c.active,
+                s.select_f64x4(b.holds, k(x[3]), k(x[1])),
+                s.select_f64x4(b.holds, k(x[2]), k(x[0])),
+            )
+        };
+        normal_total = s.sub_f64x4(normal_total, s.mul_f64x4(pick(&t.normal_n_s_m), m.vn));
+        shear_total = sub3(s, shear_total, scale3(s, m.vs, pick(&t.shear_n_s_m)));
+    }
+    let force = add3(s, scale3(s, m.n, normal_total), shear_total);
+    store(s, &mut r.slots.force[g.clone()], force);
+    if ROT {
+        // −R n × F_s on both balls; the bond moment +M̄ on the upper, −M̄
+        // on the lower.
+        let t = scale3(s, cross3(s, shear_total, m.n), k(h.r));
+        store(
+            s,
+            &mut r.slots.moment_lower[g.clone()],
+            sub3(s, t, b.moment),
+        );
+        store(s, &mut r.slots.moment_upper[g], add3(s, t, b.moment));
+    }
+    acc.friction += c.friction;
+}
+
+/// The lanes of a run's intact flags.
+#[inline(always)]
+pub(crate) fn intact(r: &Run<'_>, at: usize) -> m64x4 {
+    let b = &r.slots.intact[at..at + 4];
+    m64x4(
+        m64::new(b[0]),
+        m64::new(b[1]),
+        m64::new(b[2]),
+        m64::new(b[3]),
+    )
+}
 
 // ---------------------------------------------------------------------------
 // Lanes

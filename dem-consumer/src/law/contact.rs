@@ -5,7 +5,11 @@
 //! stiffness `k` in series give `K = k_i k_j/(k_i+k_j) = k/2` (docs/architecture.md, Contacts and bonds).
 
 use super::{ContactPart, PairMotion};
+#[cfg(target_arch = "x86_64")]
+use crate::kernel::simd::{L3, MotionLanes, dot3, mask_bits, scale3, select3, sub3};
 use crate::vec3::{V3, dot, scale, sub};
+#[cfg(target_arch = "x86_64")]
+use pulp::{f64x4, m64x4, x86::V3 as Avx2};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactLaw {
@@ -70,6 +74,60 @@ impl ContactLaw {
         c
     }
 
+    /// [`Self::part`] for four slots (see `crate::kernel::simd`): the
+    /// spring where the balls touch or `gripped` holds it (`None`: a law
+    /// that never grips), capped or zeroed where it is free.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    pub(crate) fn part_lanes(
+        &self,
+        s: Avx2,
+        m: &MotionLanes,
+        old_shear: L3,
+        dt: f64,
+        frictional: bool,
+        gripped: Option<m64x4>,
+    ) -> ContactLanes {
+        let zero = s.splat_f64x4(0.0);
+        let k = |x: f64| s.splat_f64x4(x);
+        let touching = s.cmp_gt_f64x4(m.overlap, zero);
+        let (active, free) = match gripped {
+            Some(g) => (
+                s.or_m64x4(touching, g),
+                s.and_m64x4(touching, s.not_m64x4(g)),
+            ),
+            None => (touching, touching),
+        };
+        let f_n_on = s.mul_f64x4(k(self.normal_stiffness_n_m), m.overlap);
+        let o = sub3(s, old_shear, scale3(s, m.n, dot3(s, old_shear, m.n)));
+        let f_s_on = sub3(s, o, scale3(s, m.vs, k(self.shear_stiffness_n_m * dt)));
+        let mut f_s_free = [zero; 3];
+        let mut friction = 0;
+        if frictional {
+            friction = (mask_bits(s, free) as u64).count_ones() as u64;
+            f_s_free = f_s_on;
+            let limit = s.mul_f64x4(k(self.friction), f_n_on);
+            let m2 = dot3(s, f_s_on, f_s_on);
+            let over = s.cmp_gt_f64x4(m2, s.mul_f64x4(limit, limit));
+            if mask_bits(s, s.and_m64x4(over, free)) != 0 {
+                let m = s.sqrt_f64x4(m2);
+                let scaled = scale3(s, f_s_on, s.div_f64x4(limit, m));
+                let capped = select3(s, s.cmp_gt_f64x4(limit, zero), scaled, [zero; 3]);
+                f_s_free = select3(s, over, capped, f_s_on);
+            }
+        }
+        let f_s = match gripped {
+            Some(g) => select3(s, g, f_s_on, f_s_free),
+            None => f_s_free,
+        };
+        ContactLanes {
+            f_n: s.select_f64x4(active, f_n_on, zero),
+            f_s: select3(s, active, f_s, [zero; 3]),
+            active,
+            friction,
+        }
+    }
+
     /// Elastic energy \[J\] of a closed contact with overlap `overlap` and
     /// shear force `shear`: `½ K_n U_n² + |F_s|²/(2 K_s)`.
     pub fn energy_j(&self, overlap: f64, shear: V3) -> f64 {
@@ -79,6 +137,15 @@ impl ContactLaw {
         }
         e
     }
+}
+
+/// The lanes of [`ContactPart`] (see [`ContactLaw::part_lanes`]).
+#[cfg(target_arch = "x86_64")]
+pub(crate) struct ContactLanes {
+    pub f_n: f64x4,
+    pub f_s: L3,
+    pub active: m64x4,
+    pub friction: u64,
 }
 
 /// Two springs in series.

@@ -60,6 +60,7 @@ impl BondLaw for ContactBond {
     const MOMENTS: bool = false;
     const GRIPS_CONTACT: bool = true;
     const ADDS_SPRINGS: bool = false;
+    const LANES: bool = true;
     type Step = ContactBond;
 
     fn from_keys(keys: &BondKeys<'_>, at: &LawInputs) -> Result<Self, KeyError> {
@@ -144,6 +145,41 @@ impl BondLaw for ContactBond {
             }
         }
         part
+    }
+
+    /// An intact bond grips the spring; a group in which one may break
+    /// (the fast reject of [`ContactBond::crack`] fails) is left to
+    /// [`Self::slot`].
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn group<const ROT: bool, const VISC: bool>(
+        s: pulp::x86::V3,
+        h: &crate::kernel::Hot<Self>,
+        r: &mut crate::kernel::Run<'_>,
+        acc: &mut crate::kernel::Acc<'_>,
+        at: usize,
+    ) -> bool {
+        use crate::kernel::simd::{
+            BondLanes, dot3, finish, intact, load, mask_bits, motion, neg, store,
+        };
+        let g = at..at + 4;
+        let m = motion::<Self, ROT>(s, h, r, acc.d, at);
+        let bonded = intact(r, at);
+        let old = load(s, &r.slots.contact_shear[g.clone()]);
+        let c = h
+            .law
+            .part_lanes(s, &m, old, h.dt, h.frictional, Some(bonded));
+        let shear = s.sqrt_f64x4(dot3(s, c.f_s, c.f_s));
+        let holds = s.and_m64x4(
+            s.cmp_lt_f64x4(neg(s, c.f_n), s.splat_f64x4(h.bond.normal_strength_n)),
+            s.cmp_lt_f64x4(shear, s.splat_f64x4(h.bond.shear_strength_n)),
+        );
+        if mask_bits(s, s.and_m64x4(bonded, s.not_m64x4(holds))) != 0 {
+            return false;
+        }
+        finish::<Self, ROT, VISC>(s, h, r, acc, at, &m, &c, &BondLanes::none(s));
+        store(s, &mut r.slots.contact_shear[g], c.f_s);
+        true
     }
 
     fn ratios(&self, l: &PairLoad) -> Option<(f64, f64)> {

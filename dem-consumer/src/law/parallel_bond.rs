@@ -347,13 +347,14 @@ impl BondLaw for ParallelBond {
 
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    fn lanes<const VISC: bool>(
+    fn group<const ROT: bool, const VISC: bool>(
         s: pulp::x86::V3,
         h: &crate::kernel::Hot<Self>,
         r: &mut crate::kernel::Run<'_>,
         acc: &mut crate::kernel::Acc<'_>,
-    ) -> usize {
-        lanes::parallel_run::<VISC>(s, h, r, acc)
+        at: usize,
+    ) -> bool {
+        lanes::group::<ROT, VISC>(s, h, r, acc, at)
     }
 
     fn static_load(

@@ -21,6 +21,7 @@ impl BondLaw for Unbonded {
     const MOMENTS: bool = false;
     const GRIPS_CONTACT: bool = false;
     const ADDS_SPRINGS: bool = false;
+    const LANES: bool = true;
     type Step = ();
 
     fn from_keys(_: &BondKeys<'_>, _: &LawInputs) -> Result<Self, KeyError> {
@@ -51,6 +52,25 @@ impl BondLaw for Unbonded {
         _: bool,
     ) -> BondPart {
         BondPart::default()
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn group<const ROT: bool, const VISC: bool>(
+        s: pulp::x86::V3,
+        h: &crate::kernel::Hot<Self>,
+        r: &mut crate::kernel::Run<'_>,
+        acc: &mut crate::kernel::Acc<'_>,
+        at: usize,
+    ) -> bool {
+        use crate::kernel::simd::{BondLanes, finish, load, motion, store};
+        let g = at..at + 4;
+        let m = motion::<Self, ROT>(s, h, r, acc.d, at);
+        let old = load(s, &r.slots.contact_shear[g.clone()]);
+        let c = h.law.part_lanes(s, &m, old, h.dt, h.frictional, None);
+        finish::<Self, ROT, VISC>(s, h, r, acc, at, &m, &c, &BondLanes::none(s));
+        store(s, &mut r.slots.contact_shear[g], c.f_s);
+        true
     }
 
     fn ratios(&self, _: &PairLoad) -> Option<(f64, f64)> {
