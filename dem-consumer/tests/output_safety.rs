@@ -303,7 +303,7 @@ fn two_signals_at_once_finish_the_output() {
 /// an interruption, not "a non-finite unbalanced_ratio (inf)".
 #[test]
 fn an_interrupt_is_reported_as_an_interrupt() {
-    let d = dir("row6");
+    let d = dir("interrupt-report");
     let child = consumer(&["--input", "in.mcap", "--out", "out.mcap"], &d)
         .args(["--set", "relaxation.max_steps=2000000000"])
         .args(["--set", "relaxation.check_interval=1000000000"])

@@ -14,7 +14,11 @@ const BIN: &str = env!("CARGO_BIN_EXE_pnm-producer");
 /// and other out-of-range magnitudes are refused naming key and range.
 #[test]
 fn scene_values_are_checked_by_key() {
-    let d = scratch(env!("CARGO_TARGET_TMPDIR"), "pnm-input-validation", "row13");
+    let d = scratch(
+        env!("CARGO_TARGET_TMPDIR"),
+        "pnm-input-validation",
+        "scenes",
+    );
     for (set, needles) in [
         (
             "lattice.particles=[5,5,10,1000000]",

@@ -14,7 +14,7 @@ use protocol::input::{check_memory, human_bytes, memory_limit, read_text};
 /// bytes are errors saying which limit or why.
 #[test]
 fn text_inputs_are_capped() {
-    let path = temp_path("row8.toml");
+    let path = temp_path("bounded-input.toml");
     std::fs::write(&path, "a = 1\n").unwrap();
     assert_eq!(read_text(&path, 6, "scene file").unwrap(), "a = 1\n");
     let err = read_text(&path, 5, "scene file").unwrap_err();

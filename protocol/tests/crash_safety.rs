@@ -24,7 +24,7 @@ fn read_file(path: &std::path::Path) -> (Vec<Message>, Option<ProtocolError>) {
 #[test]
 fn every_checkpointed_message_survives_a_kill() {
     let msgs = recording(12, 300);
-    let path = temp_path("row5-per-frame.mcap");
+    let path = temp_path("crash-per-frame.mcap");
     let partial = partial_path(&path).unwrap();
     let mut sink = McapSink::create_file(&path).unwrap();
     for (i, m) in msgs.iter().enumerate() {
@@ -63,7 +63,7 @@ fn every_checkpointed_message_survives_a_kill() {
 #[test]
 fn size_only_chunks_lose_the_open_chunk() {
     let msgs = recording(12, 300);
-    let path = temp_path("row5-by-size.mcap");
+    let path = temp_path("crash-by-size.mcap");
     let partial = partial_path(&path).unwrap();
     let mut sink = McapSink::create_file_with(&path, Chunking::by_size(1 << 20)).unwrap();
     for m in &msgs {
@@ -103,7 +103,7 @@ fn per_frame_chunking_is_deterministic() {
         std::fs::remove_file(&path).ok();
         bytes
     };
-    assert_eq!(write("row5-det-a.mcap"), write("row5-det-b.mcap"));
+    assert_eq!(write("crash-det-a.mcap"), write("crash-det-b.mcap"));
 }
 
 /// The command-line spelling of a chunking (`--chunks`).

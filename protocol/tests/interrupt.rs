@@ -253,7 +253,7 @@ fn assert_complete(path: &std::path::Path) {
 /// its process group) still finish the file: exit 143, complete recording.
 #[test]
 fn two_signals_at_once_still_finish_the_file() {
-    let path = temp_path("row2-two-signals.mcap");
+    let path = temp_path("interrupt-two-signals.mcap");
     let (mut child, _lines) = spawn_mode("slow-finish", &path);
     signal("-TERM", &child);
     signal("-TERM", &child);
@@ -267,7 +267,7 @@ fn two_signals_at_once_still_finish_the_file() {
 /// first signal.
 #[test]
 fn signals_during_the_finish_are_ignored() {
-    let path = temp_path("row2-during-finish.mcap");
+    let path = temp_path("interrupt-during-finish.mcap");
     let (mut child, mut lines) = spawn_mode("slow-finish", &path);
     signal("-INT", &child);
     lines.wait_for("STOPPING");
@@ -286,7 +286,11 @@ fn signals_during_the_finish_are_ignored() {
 #[test]
 fn a_third_signal_ends_code_that_never_polls() {
     let (mut child, lines) = spawn_mode("never-polls", &temp_path("unused"));
+    // Two signals pending before the child's handler runs count as one
+    // (the kernel keeps one pending bit): on a loaded machine the gap
+    // lets each be delivered on its own.
     signal("-INT", &child);
+    std::thread::sleep(Duration::from_millis(300));
     signal("-INT", &child);
     std::thread::sleep(Duration::from_millis(300));
     assert!(child.try_wait().unwrap().is_none(), "two signals ended it");
@@ -301,7 +305,7 @@ fn a_third_signal_ends_code_that_never_polls() {
 #[test]
 fn a_fifo_open_without_partner_is_interruptible() {
     for (mode, partner) in [("fifo-read", "writer"), ("fifo-write", "reader")] {
-        let fifo = temp_path(&format!("row10-{mode}.fifo"));
+        let fifo = temp_path(&format!("interrupt-{mode}.fifo"));
         std::fs::remove_file(&fifo).ok();
         assert!(
             Command::new("mkfifo")
