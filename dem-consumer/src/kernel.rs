@@ -9,7 +9,7 @@
 //! outputs of its own slots and of the slots below it (evaluated earlier in
 //! this pass) in a fixed order, applies local damping and is integrated
 //! (leapfrog). Every slot writes only its own state and output.
-//! A bond law with a four-lane path (all three laws) runs four slots at a
+//! A bond law with a four-lane path (`BondLaw::group`) runs four slots at a
 //! time where the CPU has AVX2 ([`simd`]), bit-identical to the
 //! one-at-a-time code.
 //!
