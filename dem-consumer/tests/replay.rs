@@ -453,7 +453,7 @@ fn four_lane_and_scalar_kernels_are_bit_identical() {
     for (name, text, set, f) in cases {
         for dims in [[10, 10, 20], [5, 5, 10]] {
             let m = source(text, set).resolve(R, 1e-7).unwrap();
-            let bonded = !name.starts_with("none");
+            let bonded = m.bond.bonds();
             let run = |simd: bool| {
                 let mut dem = Dem::new(Lattice::new(dims, R).unwrap(), m.clone(), 1).unwrap();
                 dem.set_simd(simd);

@@ -223,6 +223,33 @@ pub(crate) fn finish<B: BondLaw, const ROT: bool, const VISC: bool>(
     acc.friction += c.friction;
 }
 
+/// The group of a law that adds nothing to the contact spring (no bond,
+/// the contact bond): the spring, held where `gripped` holds it (`None`:
+/// a law that never grips); false, with nothing stored, if `declines`
+/// finds a lane of the spring's forces that may break.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn spring_group<B: BondLaw, const ROT: bool, const VISC: bool>(
+    s: Avx2,
+    h: &Hot<B>,
+    r: &mut Run<'_>,
+    acc: &mut Acc<'_>,
+    at: usize,
+    gripped: Option<m64x4>,
+    declines: impl FnOnce(&ContactLanes) -> bool,
+) -> bool {
+    let g = at..at + 4;
+    let m = motion::<B, ROT>(s, h, r, acc.d, at);
+    let old = load(s, &r.slots.contact_shear[g.clone()]);
+    let c = h.law.part_lanes(s, &m, old, h.dt, h.frictional, gripped);
+    if declines(&c) {
+        return false;
+    }
+    finish::<B, ROT, VISC>(s, h, r, acc, at, &m, &c, &BondLanes::none(s));
+    store(s, &mut r.slots.contact_shear[g], c.f_s);
+    true
+}
+
 /// The lanes of a run's intact flags.
 #[inline(always)]
 pub(crate) fn intact(r: &Run<'_>, at: usize) -> m64x4 {

@@ -159,27 +159,16 @@ impl BondLaw for ContactBond {
         acc: &mut crate::kernel::Acc<'_>,
         at: usize,
     ) -> bool {
-        use crate::kernel::simd::{
-            BondLanes, dot3, finish, intact, load, mask_bits, motion, neg, store,
-        };
-        let g = at..at + 4;
-        let m = motion::<Self, ROT>(s, h, r, acc.d, at);
+        use crate::kernel::simd::{dot3, intact, mask_bits, neg, spring_group};
         let bonded = intact(r, at);
-        let old = load(s, &r.slots.contact_shear[g.clone()]);
-        let c = h
-            .law
-            .part_lanes(s, &m, old, h.dt, h.frictional, Some(bonded));
-        let shear = s.sqrt_f64x4(dot3(s, c.f_s, c.f_s));
-        let holds = s.and_m64x4(
-            s.cmp_lt_f64x4(neg(s, c.f_n), s.splat_f64x4(h.bond.normal_strength_n)),
-            s.cmp_lt_f64x4(shear, s.splat_f64x4(h.bond.shear_strength_n)),
-        );
-        if mask_bits(s, s.and_m64x4(bonded, s.not_m64x4(holds))) != 0 {
-            return false;
-        }
-        finish::<Self, ROT, VISC>(s, h, r, acc, at, &m, &c, &BondLanes::none(s));
-        store(s, &mut r.slots.contact_shear[g], c.f_s);
-        true
+        let (normal, shear) = (h.bond.normal_strength_n, h.bond.shear_strength_n);
+        spring_group::<Self, ROT, VISC>(s, h, r, acc, at, Some(bonded), |c| {
+            let holds = s.and_m64x4(
+                s.cmp_lt_f64x4(neg(s, c.f_n), s.splat_f64x4(normal)),
+                s.cmp_lt_f64x4(s.sqrt_f64x4(dot3(s, c.f_s, c.f_s)), s.splat_f64x4(shear)),
+            );
+            mask_bits(s, s.and_m64x4(bonded, s.not_m64x4(holds))) != 0
+        })
     }
 
     fn ratios(&self, l: &PairLoad) -> Option<(f64, f64)> {

@@ -63,14 +63,7 @@ impl BondLaw for Unbonded {
         acc: &mut crate::kernel::Acc<'_>,
         at: usize,
     ) -> bool {
-        use crate::kernel::simd::{BondLanes, finish, load, motion, store};
-        let g = at..at + 4;
-        let m = motion::<Self, ROT>(s, h, r, acc.d, at);
-        let old = load(s, &r.slots.contact_shear[g.clone()]);
-        let c = h.law.part_lanes(s, &m, old, h.dt, h.frictional, None);
-        finish::<Self, ROT, VISC>(s, h, r, acc, at, &m, &c, &BondLanes::none(s));
-        store(s, &mut r.slots.contact_shear[g], c.f_s);
-        true
+        crate::kernel::simd::spring_group::<Self, ROT, VISC>(s, h, r, acc, at, None, |_| false)
     }
 
     fn ratios(&self, _: &PairLoad) -> Option<(f64, f64)> {
