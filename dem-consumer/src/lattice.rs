@@ -7,6 +7,7 @@
 //! no index arrays. A slot whose upper neighbour would fall off the lattice
 //! holds no bond (its outputs stay zero).
 
+use nalgebra::{Matrix3, Vector3};
 use protocol::lattice::CubicLattice;
 
 use crate::error::DemError;
@@ -49,6 +50,26 @@ impl Lattice {
         let s = 2.0 * self.radius_m;
         [s * c[0] as f64, s * c[1] as f64, s * c[2] as f64]
     }
+
+    /// Mean reference position of `particles` (none: the origin).
+    pub fn centroid_m(&self, particles: impl Iterator<Item = usize>) -> Vector3<f64> {
+        let (mut sum, mut n) = (Vector3::zeros(), 0usize);
+        for p in particles {
+            sum += Vector3::from(self.position_m(p));
+            n += 1;
+        }
+        sum * (1.0 / n.max(1) as f64)
+    }
+}
+
+/// Orbital inertia per unit particle mass of points at `arms` from their
+/// centre, `Σ (|x|² I − x xᵀ)` \[m²\].
+pub fn orbital_inertia_m2(arms: impl Iterator<Item = Vector3<f64>>) -> Matrix3<f64> {
+    let mut j = Matrix3::zeros();
+    for x in arms {
+        j += Matrix3::identity() * x.dot(&x) - x * x.transpose();
+    }
+    j
 }
 
 #[cfg(test)]

@@ -52,7 +52,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use crate::lattice::Lattice;
+use crate::lattice::{Lattice, orbital_inertia_m2};
 use crate::state::Particles;
 
 /// Steps between two removals of the rigid-body motion.
@@ -80,17 +80,11 @@ impl RigidBodyHold {
     /// `mass_kg`, `inertia_kg_m2` of one particle.
     pub fn new(lattice: &Lattice, rotation: bool, mass_kg: f64, inertia_kg_m2: f64) -> Self {
         let n = lattice.particle_count;
-        let position = |p: usize| Vector3::from(lattice.position_m(p));
-        let mut c = Vector3::zeros();
-        for p in 0..n {
-            c += position(p);
-        }
-        let c = c * (1.0 / n.max(1) as f64);
-        let reference_m: Vec<Vector3<f64>> = (0..n).map(|p| position(p) - c).collect();
-        let mut orbital = Matrix3::zeros();
-        for r in &reference_m {
-            orbital += Matrix3::identity() * r.norm_squared() - r * r.transpose();
-        }
+        let c = lattice.centroid_m(0..n);
+        let reference_m: Vec<Vector3<f64>> = (0..n)
+            .map(|p| Vector3::from(lattice.position_m(p)) - c)
+            .collect();
+        let orbital = orbital_inertia_m2(reference_m.iter().copied());
         let spin_per_mass_m2 = inertia_kg_m2 / mass_kg;
         let with_spins = orbital + Matrix3::identity() * (n as f64 * spin_per_mass_m2);
         Self {

@@ -3,6 +3,7 @@
 //! or a displacement (see the parent module, "Zero modes").
 
 use super::*;
+use crate::lattice::orbital_inertia_m2;
 
 impl<B: BondLaw> Solver<B> {
     /// Clusters of particles joined by any translational stiffness, with
@@ -55,11 +56,7 @@ impl<B: BondLaw> Solver<B> {
         let position = |p: u32| Vector3::from(lattice.position_m(p as usize));
         for c in &mut clusters {
             let m = c.particles.len() as f64;
-            let mut x0 = Vector3::zeros();
-            for &p in &c.particles {
-                x0 += position(p);
-            }
-            c.centroid = x0 * (1.0 / m);
+            c.centroid = lattice.centroid_m(c.particles.iter().map(|&p| p as usize));
             let theta_free = self.rotation && c.particles.iter().all(|&p| !self.held_t[p as usize]);
             let any_shear = c.particles.iter().any(|&p| sheared[p as usize]);
             // u = ω × x is a zero mode with θ = ω when rotations are free,
@@ -68,11 +65,7 @@ impl<B: BondLaw> Solver<B> {
                 continue;
             }
             c.with_theta = theta_free;
-            let mut j = Matrix3::zeros();
-            for &p in &c.particles {
-                let x = position(p) - c.centroid;
-                j += Matrix3::identity() * x.dot(&x) - x * x.transpose();
-            }
+            let mut j = orbital_inertia_m2(c.particles.iter().map(|&p| position(p) - c.centroid));
             if theta_free {
                 for r in 0..3 {
                     j[(r, r)] += m * i_rot;
